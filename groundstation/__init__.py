@@ -1,0 +1,1 @@
+"""Ground station for Crazyflie teams in tight vertical formations."""

@@ -1,0 +1,70 @@
+"""Typed controller settings (one ``[controllers.<vehicle>]`` table of the config)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from models.schema import bounded
+
+Variant = Literal["mpc", "dw_mpc", "knode_dw_mpc", "l1_mpc", "l1_dw_mpc", "l1_knode_dw_mpc"]
+VARIANTS: tuple[str, ...] = Variant.__args__
+
+
+@dataclass(frozen=True)
+class L1Settings:
+    """The L1 adaptive module (paper eqs. 4-6) on the velocity predictor.
+
+    ``a_diag`` is the diagonal of the Hurwitz matrix A [1/s] (negative), ``cutoff_rad_s`` the
+    low-pass cut-off alpha [rad/s], ``period_s`` the adaptation period T (0: the controller's
+    command period), ``max_accel_m_s2`` a bound on each component of the estimate.
+    """
+
+    a_diag: tuple[float, ...] = bounded((-5.0, -5.0, -5.0), lt=0.0, length=3)
+    cutoff_rad_s: float = bounded(8.0, gt=0.0, le=500.0)
+    period_s: float = bounded(0.0, ge=0.0, le=0.1)
+    max_accel_m_s2: float = bounded(6.0, gt=0.0)
+
+
+@dataclass(frozen=True)
+class MpcWeights:
+    """Diagonal cost weights of the OCP (paper eq. 3); terminal P = terminal_scale * Q."""
+
+    position: tuple[float, ...] = bounded((200.0, 200.0, 500.0), ge=0.0, length=3)
+    velocity: tuple[float, ...] = bounded((10.0, 10.0, 20.0), ge=0.0, length=3)
+    attitude: tuple[float, ...] = bounded((5.0, 5.0, 5.0, 0.0), ge=0.0, length=4)
+    thrust: float = bounded(2.0, ge=0.0)
+    rates: tuple[float, ...] = bounded((0.5, 0.5, 0.5), ge=0.0, length=3)
+    terminal_scale: float = bounded(5.0, ge=0.0)
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """One vehicle's controller: variant, OCP size, bounds, weights, solver mode, L1."""
+
+    variant: Variant = "l1_knode_dw_mpc"
+    horizon_steps: int = bounded(20, ge=2, le=200)
+    step_s: float = bounded(0.05, gt=0.0, le=0.5)
+    mode: Literal["rti", "converge"] = "rti"
+    max_iterations: int = bounded(20, ge=1, le=500)
+    tolerance: float = bounded(1e-6, gt=0.0)
+    thrust_min_n: float = bounded(0.0, ge=0.0)
+    thrust_max_n: float = bounded(0.68, gt=0.0)
+    rate_max_rad_s: tuple[float, ...] = bounded((6.0, 6.0, 3.0), gt=0.0, length=3)
+    max_neighbours: int = bounded(2, ge=0, le=8)
+    downwash_set: Literal["controller", "hardware", "truth"] = "controller"
+    knode_model: str = ""
+    weights: MpcWeights = field(default_factory=MpcWeights)
+    l1: L1Settings = field(default_factory=L1Settings)
+
+    @property
+    def uses_l1(self) -> bool:
+        return self.variant.startswith("l1_")
+
+    @property
+    def downwash_model(self) -> Literal["none", "dw", "knode_dw"]:
+        if "knode_dw" in self.variant:
+            return "knode_dw"
+        if "dw" in self.variant:
+            return "dw"
+        return "none"

@@ -1,0 +1,1 @@
+"""The simulated world: N Crazyflies with rate controllers, motors and truth aerodynamics."""
