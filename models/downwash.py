@@ -40,6 +40,7 @@ _SPEED_EPS = 1e-3  # m/s, regularises |V_rel| in V_rel |V_rel|
 
 # --- pointwise physics, one source for both forms -------------------------------------------
 
+
 def _relu(x):
     return 0.5 * (x + abs(x))
 
@@ -64,8 +65,13 @@ def jet_speed(z, r, p: DownwashParams):
 def drag_pressure(z, r, v_axial, p: DownwashParams):
     """Drag per unit disc area along e3 [N/m^2] at a point of the lower disc."""
     v_rel = jet_speed(z, r, p) - v_axial
-    return 0.5 * p.air_density_kg_m3 * p.drag.drag_coefficient * v_rel * (
-        v_rel * v_rel + _SPEED_EPS**2) ** 0.5
+    return (
+        0.5
+        * p.air_density_kg_m3
+        * p.drag.drag_coefficient
+        * v_rel
+        * (v_rel * v_rel + _SPEED_EPS**2) ** 0.5
+    )
 
 
 def gate(z, dist, p: DownwashParams):
@@ -90,6 +96,7 @@ def disc_quadrature(q: QuadratureParams, radius_m: float) -> tuple[np.ndarray, n
 
 
 # --- numpy form -----------------------------------------------------------------------------
+
 
 class FlowFrameNp(NamedTuple):
     """Flow-frame quantities of a pair, numpy arrays with leading axes (...)."""
@@ -131,8 +138,10 @@ def pair_wrench_np(p_low, v_low, p_top, rot_top, p: DownwashParams):
     force = np.sum(pw, axis=-1)[..., None] * ff.e3
     # lever arm o = oa a + ob b; a x e3 = b and b x e3 = -a for a right-handed [a b c].
     a, b = rot_top[..., :, 0], rot_top[..., :, 1]
-    torque = (np.sum(pw * pts[:, 0], axis=-1)[..., None] * b
-              - np.sum(pw * pts[:, 1], axis=-1)[..., None] * a)
+    torque = (
+        np.sum(pw * pts[:, 0], axis=-1)[..., None] * b
+        - np.sum(pw * pts[:, 1], axis=-1)[..., None] * a
+    )
     return force, torque
 
 
@@ -158,6 +167,7 @@ def team_wrench_np(positions, velocities, rotations, p: DownwashParams):
 
 
 # --- casadi form ----------------------------------------------------------------------------
+
 
 class FlowFrameCa(NamedTuple):
     z: ca.SX

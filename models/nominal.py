@@ -26,8 +26,9 @@ def _terms(q, thrust, w, mass: float, gravity: float):
     return acc, quat_derivative_components(q, w)
 
 
-def f_nom_np(x: np.ndarray, u: np.ndarray, mass: float, gravity: float,
-             a_ext: np.ndarray | None = None) -> np.ndarray:
+def f_nom_np(
+    x: np.ndarray, u: np.ndarray, mass: float, gravity: float, a_ext: np.ndarray | None = None
+) -> np.ndarray:
     """x_dot for states (..., 10) and inputs (..., 4); a_ext broadcast to (..., 3)."""
     x = np.asarray(x, dtype=float)
     u = np.asarray(u, dtype=float)

@@ -119,8 +119,9 @@ class DownwashParams:
         return math.pi * self.disc_radius_m**2
 
 
-def load_vehicle(path: str | Path = PARAMS_DIR / "crazyflie21.toml") -> tuple[VehicleParams,
-                                                                            Environment]:
+def load_vehicle(
+    path: str | Path = PARAMS_DIR / "crazyflie21.toml",
+) -> tuple[VehicleParams, Environment]:
     data = read_toml(path)
     check_schema_version(data, path, SCHEMA_VERSION)
     parsed = build(_VehicleFile, data, path)

@@ -63,11 +63,13 @@ def check_schema_version(data: dict[str, Any], file: str | Path, supported: int)
     """Require ``schema_version = supported`` at the top of a file."""
     version = data.get("schema_version")
     if version is None:
-        raise ConfigError(file, "schema_version", "missing; this project reads version "
-                          f"{supported}")
+        raise ConfigError(
+            file, "schema_version", f"missing; this project reads version {supported}"
+        )
     if version != supported:
-        raise ConfigError(file, "schema_version", f"is {version!r}; this project reads "
-                          f"version {supported}")
+        raise ConfigError(
+            file, "schema_version", f"is {version!r}; this project reads version {supported}"
+        )
 
 
 def build(cls: type[T], data: Any, file: str | Path, prefix: str = "") -> T:
@@ -162,6 +164,12 @@ def _join(prefix: str, key: str) -> str:
 
 
 def _kind(value: Any) -> str:
-    names = {dict: "a table", list: "a list", str: "a string", bool: "a boolean",
-             int: "an integer", float: "a number"}
+    names = {
+        dict: "a table",
+        list: "a list",
+        str: "a string",
+        bool: "a boolean",
+        int: "an integer",
+        float: "a number",
+    }
     return names.get(type(value), type(value).__name__)

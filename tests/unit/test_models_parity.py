@@ -35,8 +35,9 @@ def test_nominal_forms_agree_on_random_states():
     acc = RNG.normal(size=(n, 3))
     batch = f_nom_np(xs, us, vp.mass_kg, env.gravity_m_s2, acc)
     for i in range(n):
-        np.testing.assert_allclose(np.array(f(xs[i], us[i], acc[i])).ravel(), batch[i],
-                                   rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            np.array(f(xs[i], us[i], acc[i])).ravel(), batch[i], rtol=1e-12, atol=1e-12
+        )
 
 
 def test_hover_is_an_equilibrium():
@@ -79,6 +80,7 @@ def test_team_sum_matches_pairwise_sum():
     rot = rotation_np(quat_from_rotvec_np(RNG.normal(scale=0.05, size=(3, 3))))
     forces, _ = team_wrench_np(pos, vel, rot, p)
     expect = pair_force_np(pos[2], vel[2], pos[0], rot[0], p) + pair_force_np(
-        pos[2], vel[2], pos[1], rot[1], p)
+        pos[2], vel[2], pos[1], rot[1], p
+    )
     np.testing.assert_allclose(forces[2], expect, rtol=1e-12)
     assert np.linalg.norm(forces[0]) < 1e-12  # nobody above the top vehicle
