@@ -1,0 +1,166 @@
+"""Flight-log format: write, truncate like a killed process, merge writers, read without us."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from models.flightlog import (
+    FORMAT_VERSION,
+    STREAM_COLUMNS,
+    FlightLogError,
+    FlightLogWriter,
+    flight_meta,
+    read_flight_log,
+)
+
+RNG = np.random.default_rng(3)
+
+
+def random_state():
+    q = RNG.normal(size=4)
+    return np.r_[RNG.normal(size=6), q / np.linalg.norm(q), RNG.normal(size=3)]
+
+
+def meta():
+    return flight_meta(
+        "test-flight",
+        {"cf1": {"mass_kg": 0.034, "radio": "mock://cf1"}, "cf2": {"mass_kg": 0.035}},
+        formation={"name": "stacked", "slots": {"cf1": [0, 0, 0.3], "cf2": [0, 0, 0]}},
+        controllers={"cf1": "mpc", "cf2": "knode_dw_mpc"},
+    )
+
+
+def test_round_trip_is_exact(tmp_path):
+    xs = [random_state() for _ in range(5)]
+    with FlightLogWriter(tmp_path, "sim", meta=meta()) as w:
+        for k, x in enumerate(xs):
+            w.append_state_vector(0.01 * k, "cf1", x, source="plant")
+            w.append_command(0.01 * k, "cf1", 0.3 + k, x[10:13], "ok", state_t_s=0.01 * k)
+            w.append_reference(0.01 * k, "cf1", x[:3], x[3:6])
+            w.append_timing(0.01 * k, "cf1", 0.4, 2.5, k, 3.1, "ok")
+        w.append_event(0.02, "supervisor", "warn", "cf1", 'text, with "quotes"\nand a newline')
+    log = read_flight_log(tmp_path)
+    t, x = log.states("cf1")
+    np.testing.assert_array_equal(t, 0.01 * np.arange(5))
+    np.testing.assert_array_equal(x, np.array(xs))
+    tu, u = log.commands("cf1")
+    np.testing.assert_array_equal(u[:, 0], 0.3 + np.arange(5))
+    np.testing.assert_array_equal(u[:, 1:], np.array(xs)[:, 10:13])
+    _, ref = log.references("cf1")
+    np.testing.assert_array_equal(ref, np.array(xs)[:, :6])
+    assert log.timing("cf1")["late_ticks"].tolist() == [0, 1, 2, 3, 4]
+    (ev,) = log.events()
+    assert (ev.source, ev.vehicle, ev.kind) == ("supervisor", "cf1", "warn")
+    assert ev.detail == 'text, with "quotes" and a newline'
+    assert log.meta["format_version"] == FORMAT_VERSION
+    assert log.meta["vehicles"]["cf2"]["mass_kg"] == 0.035
+    assert log.vehicles() == ["cf1", "cf2"]
+    assert log.sources("cf1") == ["plant"]
+
+
+def test_rows_reach_the_file_before_close(tmp_path):
+    w = FlightLogWriter(tmp_path, "radio0")
+    w.append_command(1.0, "cf1", 0.33, [0, 0, 0])
+    text = (tmp_path / "commands.radio0.csv").read_text()
+    assert text.count("\n") == 2  # header and the row, flushed without close()
+    w.close()
+
+
+def test_truncated_last_line_is_dropped(tmp_path):
+    with FlightLogWriter(tmp_path, "mocap") as w:
+        for k in range(3):
+            w.append_state_vector(k * 0.1, "cf1", random_state())
+    path = tmp_path / "states.mocap.csv"
+    with path.open("a") as fh:
+        fh.write("0.3,cf1,mocap,1.0,2.0,")  # a process killed mid-row
+    log = read_flight_log(tmp_path)
+    t, x = log.states("cf1")
+    assert t.size == 3 and x.shape == (3, 13)
+    assert log.dropped_partial_rows == 1
+
+
+def test_a_malformed_middle_row_is_an_error_naming_the_file(tmp_path):
+    with FlightLogWriter(tmp_path, "mocap") as w:
+        w.append_state_vector(0.0, "cf1", random_state())
+    path = tmp_path / "states.mocap.csv"
+    with path.open("a") as fh:
+        fh.write("0.1,cf1,mocap,1.0\n0.2,cf1,mocap" + ",0" * 13 + "\n")
+    with pytest.raises(FlightLogError, match="states.mocap.csv"):
+        read_flight_log(tmp_path)
+
+
+def test_two_writers_are_merged_in_time(tmp_path):
+    with FlightLogWriter(tmp_path, "launcher", meta=meta()) as launcher:
+        launcher.append_event(0.0, "launcher", "start")
+    with FlightLogWriter(tmp_path, "mocap") as mocap, FlightLogWriter(tmp_path, "radio0") as r0:
+        for k in range(4):
+            mocap.append_state_vector(0.1 * k, "cf1", random_state())
+            mocap.append_state_vector(0.1 * k, "cf2", random_state())
+            r0.append_command(0.1 * k + 0.05, "cf1", 0.33, [0, 0, 0], state_t_s=0.1 * k)
+            r0.append_event(0.1 * k + 0.01, "radio0", "tick", "cf1")
+    with FlightLogWriter(tmp_path, "radio1") as r1:
+        for k in range(4):
+            r1.append_command(0.1 * k + 0.02, "cf2", 0.34, [0, 0, 0])
+    log = read_flight_log(tmp_path)
+    assert log.states("cf2")[0].size == 4
+    assert np.all(np.diff(log.tables["commands"]["t_s"]) > 0)
+    assert log.commands("cf2")[1][:, 0].tolist() == [0.34] * 4
+    kinds = [e.kind for e in log.events()]
+    assert kinds[0] == "start" and kinds.count("tick") == 4
+    commands = log.tables["commands"]
+    from_cf2 = commands["vehicle"] == "cf2"
+    assert np.all(np.isnan(commands["state_t_s"][from_cf2]))  # not given: NaN
+    assert np.all(commands["state_t_s"][~from_cf2] == 0.1 * np.arange(4))
+
+
+def test_two_state_sources_must_be_chosen(tmp_path):
+    with FlightLogWriter(tmp_path, "sim") as w:
+        w.append_state_vector(0.0, "cf1", random_state(), source="plant")
+        w.append_state_vector(0.0, "cf1", random_state(), source="mocap")
+    log = read_flight_log(tmp_path)
+    with pytest.raises(FlightLogError, match="source"):
+        log.states("cf1")
+    assert log.states("cf1", source="mocap")[1].shape == (1, 13)
+
+
+def test_wrong_format_version_is_refused(tmp_path):
+    FlightLogWriter(tmp_path, "x", meta={**meta(), "format_version": 99}).close()
+    with pytest.raises(FlightLogError, match="format_version"):
+        read_flight_log(tmp_path)
+
+
+def test_readable_with_only_csv_and_json(tmp_path):
+    x = random_state()
+    with FlightLogWriter(tmp_path, "sim", meta=meta()) as w:
+        w.append_state_vector(0.5, "cf1", x, source="plant")
+        w.append_command(0.5, "cf1", 0.31, [0.1, -0.2, 0.3], "hover", 0.49)
+    info = json.loads((tmp_path / "meta.json").read_text())
+    assert info["streams"]["states"] == list(STREAM_COLUMNS["states"])
+    with (tmp_path / "states.sim.csv").open(newline="") as fh:
+        (row,) = list(csv.DictReader(fh))
+    assert row["vehicle"] == "cf1" and row["source"] == "plant"
+    assert float(row["qw"]) == x[9] and float(row["wz_rad_s"]) == x[12]
+    with (tmp_path / "commands.sim.csv").open(newline="") as fh:
+        (row,) = list(csv.DictReader(fh))
+    assert (float(row["thrust_n"]), row["status"], float(row["state_t_s"])) == (0.31, "hover", 0.49)
+
+
+def test_empty_flight_reads_as_empty_arrays(tmp_path):
+    FlightLogWriter(tmp_path, "sim", meta=meta()).close()
+    log = read_flight_log(tmp_path)
+    t, x = log.states("cf1")
+    assert t.shape == (0,) and x.shape == (0, 13)
+    assert log.commands("cf1")[1].shape == (0, 4)
+    assert log.events() == []
+
+
+def test_bad_values_are_refused_when_written(tmp_path):
+    with FlightLogWriter(tmp_path, "sim") as w:
+        with pytest.raises(ValueError, match="position_m"):
+            w.append_state(0.0, "cf1", [0, 0], [0, 0, 0], [0, 0, 0, 1])
+        with pytest.raises(ValueError, match="10 or 13"):
+            w.append_state_vector(0.0, "cf1", np.zeros(7))
+    with pytest.raises(ValueError, match="writer name"):
+        FlightLogWriter(tmp_path, "bad/name")
