@@ -1,0 +1,327 @@
+"""The message vocabulary: every value that crosses a process boundary, as a frozen dataclass.
+
+Conventions for every message:
+
+- ``t_s`` is the time of the measurement or decision in seconds on the flight clock, ``seq`` a
+  per-publisher sequence number (>= 0).
+- Positions and velocities are in the world frame W (z up, m, m/s); body rates in the body
+  frame B (rad/s); quaternions are ``[qx, qy, qz, qw]`` (scalar last) rotating B into W.
+- Vectors are tuples of Python floats (hashable, plain to serialise). Any real sequence,
+  numpy arrays included, is accepted at construction and stored as such a tuple.
+- Construction validates: vector lengths, finite numbers (a NaN thrust cannot be built), unit
+  quaternions, counts >= 0, names and enumerated strings. A bad value raises MessageError.
+
+Every field's unit and frame is in its ``doc`` metadata (``dataclasses.fields(cls)``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import numbers
+import typing
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Literal
+
+Vec = tuple[float, ...]
+
+Source = Literal["mocap", "plant", "replay"]
+CommandStatus = Literal["ok", "fallback_plan", "hover", "failsafe"]
+VerdictLevel = Literal["ok", "warn", "land", "stop"]
+ProcessState = Literal["starting", "ready", "flying", "landing", "done", "failed"]
+
+QUATERNION_NORM_TOL = 1e-3
+_MAX_COUNT = 2**64 - 1
+
+
+class MessageError(ValueError):
+    """A message field has a wrong type, length or value."""
+
+
+Check = Callable[[Any, str], Any]
+
+
+def _spec(check: Check, doc: str) -> Any:
+    return dataclasses.field(metadata={"check": check, "doc": doc})
+
+
+def _is_real(value: Any) -> bool:
+    kind = type(value)
+    if kind is float or kind is int:
+        return True
+    return kind is not bool and isinstance(value, numbers.Real)
+
+
+def _real(value: Any, name: str) -> float:
+    if not _is_real(value):
+        raise MessageError(f"{name} must be a real number, got {type(value).__name__}")
+    return float(value)
+
+
+def finite(doc: str, ge: float | None = None, gt: float | None = None) -> Any:
+    """A finite float field, optionally bounded below."""
+
+    def check(value: Any, name: str) -> float:
+        x = _real(value, name)
+        if not math.isfinite(x):
+            raise MessageError(f"{name} must be finite, got {x}")
+        if ge is not None and x < ge:
+            raise MessageError(f"{name} must be >= {ge}, got {x}")
+        if gt is not None and x <= gt:
+            raise MessageError(f"{name} must be > {gt}, got {x}")
+        return x
+
+    return _spec(check, doc)
+
+
+def measured(doc: str) -> Any:
+    """A float >= 0 that is NaN while not yet measured (never infinite or negative)."""
+
+    def check(value: Any, name: str) -> float:
+        x = _real(value, name)
+        if math.isinf(x) or x < 0.0:
+            raise MessageError(f"{name} must be >= 0 or NaN (not measured), got {x}")
+        return x
+
+    return _spec(check, doc)
+
+
+def count(doc: str) -> Any:
+    """An integer >= 0 that fits in an unsigned 64-bit word."""
+
+    def check(value: Any, name: str) -> int:
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            raise MessageError(f"{name} must be an integer, got {type(value).__name__}")
+        n = int(value)
+        if not 0 <= n <= _MAX_COUNT:
+            raise MessageError(f"{name} must be in [0, 2**64), got {n}")
+        return n
+
+    return _spec(check, doc)
+
+
+def vector(n: int, doc: str) -> Any:
+    """A tuple of ``n`` finite floats."""
+
+    def check(value: Any, name: str) -> Vec:
+        if type(value) is tuple and len(value) == n and all(type(v) is float for v in value):
+            out = value
+        elif (
+            isinstance(value, str | bytes)
+            or not hasattr(value, "__len__")
+            or len(value) != n
+            or not all(_is_real(v) for v in value)
+        ):
+            raise MessageError(f"{name} must hold {n} real numbers, got {value!r}")
+        else:
+            out = tuple(map(float, value))
+        if not all(map(math.isfinite, out)):
+            raise MessageError(f"{name} must be finite, got {out}")
+        return out
+
+    return _spec(check, doc)
+
+
+def quaternion(doc: str) -> Any:
+    """A unit quaternion ``[qx, qy, qz, qw]`` (norm within QUATERNION_NORM_TOL of 1)."""
+    as_vector = vector(4, doc).metadata["check"]
+
+    def check(value: Any, name: str) -> Vec:
+        q = as_vector(value, name)
+        norm = math.sqrt(sum(c * c for c in q))
+        if abs(norm - 1.0) > QUATERNION_NORM_TOL:
+            raise MessageError(f"{name} must be a unit quaternion, norm is {norm:.6g}")
+        return q
+
+    return _spec(check, doc)
+
+
+def name(doc: str, allow_empty: bool = False) -> Any:
+    """A string naming a vehicle, process or radio (non-empty unless ``allow_empty``)."""
+
+    def check(value: Any, field_name: str) -> str:
+        if not isinstance(value, str):
+            raise MessageError(f"{field_name} must be a string, got {type(value).__name__}")
+        if not value and not allow_empty:
+            raise MessageError(f"{field_name} must not be empty")
+        return value
+
+    return _spec(check, doc)
+
+
+def text(doc: str) -> Any:
+    """Free text (may be empty)."""
+    return name(doc, allow_empty=True)
+
+
+def flag(doc: str) -> Any:
+    """A Python bool."""
+
+    def check(value: Any, name: str) -> bool:
+        if not isinstance(value, bool):
+            raise MessageError(f"{name} must be a bool, got {type(value).__name__}")
+        return value
+
+    return _spec(check, doc)
+
+
+def choice(options: Any, doc: str) -> Any:
+    """One of the strings of a ``Literal`` type."""
+    allowed = typing.get_args(options)
+
+    def check(value: Any, name: str) -> str:
+        if not isinstance(value, str) or value not in allowed:
+            raise MessageError(f"{name} is {value!r}; must be one of {', '.join(allowed)}")
+        return value
+
+    return _spec(check, doc)
+
+
+def strings(doc: str) -> Any:
+    """A tuple of strings."""
+
+    def check(value: Any, name: str) -> tuple[str, ...]:
+        if not isinstance(value, list | tuple):
+            raise MessageError(f"{name} must be a list or tuple of strings")
+        out = tuple(value)
+        for i, item in enumerate(out):
+            if not isinstance(item, str):
+                raise MessageError(f"{name}[{i}] must be a string, got {type(item).__name__}")
+        return out
+
+    return _spec(check, doc)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Message:
+    """Fields common to every message; subclasses add theirs (keyword-only construction)."""
+
+    t_s: float = finite("time of the measurement or decision, s on the flight clock", ge=0.0)
+    seq: int = count("per-publisher sequence number")
+
+    def __post_init__(self) -> None:
+        for field_name, label, check in _checks(type(self)):
+            raw = getattr(self, field_name)
+            value = check(raw, label)
+            if value is not raw:
+                object.__setattr__(self, field_name, value)
+
+
+@functools.cache
+def _checks(cls: type[Message]) -> tuple[tuple[str, str, Check], ...]:
+    return tuple(
+        (f.name, f"{cls.__name__}.{f.name}", f.metadata["check"]) for f in dataclasses.fields(cls)
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class VehicleState(Message):
+    """One vehicle's measured (mocap), simulated (plant) or replayed state."""
+
+    vehicle: str = name("vehicle name as in the config")
+    source: Source = choice(Source, "where the state comes from: mocap, plant or replay")
+    position_m: Vec = vector(3, "body origin position, world frame, m")
+    velocity_m_s: Vec = vector(3, "body origin velocity, world frame, m/s")
+    quaternion_xyzw: Vec = quaternion("attitude [qx, qy, qz, qw], body to world")
+    body_rates_rad_s: Vec = vector(3, "angular velocity, body frame, rad/s (zeros if unknown)")
+    valid: bool = flag("False when the body was occluded (fields then hold the last estimate)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Command(Message):
+    """A thrust and body-rate setpoint for one vehicle (the paper's input u)."""
+
+    vehicle: str = name("vehicle name as in the config")
+    thrust_n: float = finite("collective thrust along body z, N", ge=0.0)
+    body_rates_rad_s: Vec = vector(3, "body-rate setpoint [wx, wy, wz], body frame, rad/s")
+    status: CommandStatus = choice(
+        CommandStatus,
+        "ok: solver result; fallback_plan: shifted previous plan; hover; failsafe",
+    )
+    state_t_s: float = finite("t_s of the state the command was computed from, s", ge=0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Reference(Message):
+    """A desired position, velocity and yaw of one vehicle at ``t_s``."""
+
+    vehicle: str = name("vehicle name as in the config")
+    position_m: Vec = vector(3, "desired position, world frame, m")
+    velocity_m_s: Vec = vector(3, "desired velocity, world frame, m/s")
+    yaw_rad: float = finite("desired yaw about world z, rad")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Verdict(Message):
+    """The supervisor's decision, acted on by radio processes for ``valid_for_s`` after t_s."""
+
+    level: VerdictLevel = choice(VerdictLevel, "ok, warn, land (everyone lands) or stop (cut)")
+    reasons: tuple[str, ...] = strings("why the level is not ok (empty when ok)")
+    valid_for_s: float = finite("how long after t_s a radio process may act on it, s", gt=0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class LinkStats(Message):
+    """Radio link counters of one vehicle, cumulative since the link opened."""
+
+    radio: str = name("radio name as in the config")
+    vehicle: str = name("vehicle name as in the config")
+    sent: int = count("packets sent")
+    acked: int = count("packets acknowledged by the vehicle")
+    lost: int = count("packets given up on (no acknowledgement)")
+    latency_ms: float = measured("recent round-trip latency, ms (NaN before the first ack)")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.acked + self.lost > self.sent:
+            raise MessageError(
+                f"LinkStats: acked + lost ({self.acked} + {self.lost}) exceeds sent ({self.sent})"
+            )
+
+
+@dataclass(frozen=True, kw_only=True)
+class TimingStats(Message):
+    """Loop timing of one process (and vehicle, for per-vehicle controllers)."""
+
+    process: str = name("process name")
+    vehicle: str = name("vehicle name, or empty for a process-wide figure", allow_empty=True)
+    period_ms: float = finite("measured period of the last tick, ms", ge=0.0)
+    solve_ms: float = finite("compute time of the last tick, ms", ge=0.0)
+    late_ticks: int = count("ticks that overran their period, cumulative")
+    mocap_to_command_ms: float = measured("mocap frame to command sent, ms (NaN: no frame yet)")
+    status: str = name("solver or loop status of the last tick, e.g. ok")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Heartbeat(Message):
+    """A process saying it is alive and in which phase."""
+
+    process: str = name("process name")
+    state: ProcessState = choice(ProcessState, "phase of the process")
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlightEvent(Message):
+    """Something worth a line in the flight log (collision, takeoff, verdict change, ...)."""
+
+    source: str = name("process or component that saw it")
+    kind: str = name("event kind, a short identifier, e.g. collision")
+    vehicle: str = name("vehicle concerned, or empty", allow_empty=True)
+    detail: str = text("human-readable detail")
+
+
+MESSAGE_TYPES: dict[str, type[Message]] = {
+    cls.__name__: cls
+    for cls in (
+        VehicleState,
+        Command,
+        Reference,
+        Verdict,
+        LinkStats,
+        TimingStats,
+        Heartbeat,
+        FlightEvent,
+    )
+}
