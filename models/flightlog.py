@@ -120,17 +120,24 @@ class FlightLogWriter:
 
     Values are plain Python or numpy numbers and strings. Each row is flushed as written.
     With ``meta`` (a mapping, e.g. from :func:`flight_meta`) the writer writes ``meta.json``
-    atomically; exactly one writer of a flight should pass it.
+    atomically; exactly one writer of a flight should pass it. A stream file of this writer
+    that already exists is an error unless ``append`` (e.g. a restarted process continuing
+    its flight).
     """
 
     def __init__(
-        self, directory: str | Path, writer_name: str, meta: Mapping[str, Any] | None = None
+        self,
+        directory: str | Path,
+        writer_name: str,
+        meta: Mapping[str, Any] | None = None,
+        append: bool = False,
     ) -> None:
         if not _NAME.match(writer_name):
             raise ValueError(f"writer name {writer_name!r}: use letters, digits, _ and - only")
         self.directory = Path(directory)
         self.writer_name = writer_name
         self.directory.mkdir(parents=True, exist_ok=True)
+        self.append = append
         self._files: dict[str, tuple[io.TextIOWrapper, Any]] = {}
         if meta is not None:
             self.write_meta(meta)
@@ -150,6 +157,8 @@ class FlightLogWriter:
         if entry is None:
             path = self.directory / f"{stream}.{self.writer_name}.csv"
             new = not path.exists() or path.stat().st_size == 0
+            if not new and not self.append:
+                raise FileExistsError(f"{path} exists; pass append=True to continue it")
             fh = path.open("a", newline="", encoding="utf-8", buffering=1)
             writer = csv.writer(fh, lineterminator="\n")
             if new:

@@ -164,3 +164,13 @@ def test_bad_values_are_refused_when_written(tmp_path):
             w.append_state_vector(0.0, "cf1", np.zeros(7))
     with pytest.raises(ValueError, match="writer name"):
         FlightLogWriter(tmp_path, "bad/name")
+
+
+def test_an_existing_file_is_continued_only_on_request(tmp_path):
+    with FlightLogWriter(tmp_path, "mocap") as w:
+        w.append_state_vector(0.0, "cf1", random_state())
+    with FlightLogWriter(tmp_path, "mocap") as w, pytest.raises(FileExistsError):
+        w.append_state_vector(0.1, "cf1", random_state())
+    with FlightLogWriter(tmp_path, "mocap", append=True) as w:
+        w.append_state_vector(0.2, "cf1", random_state())
+    assert read_flight_log(tmp_path).states("cf1")[0].tolist() == [0.0, 0.2]
