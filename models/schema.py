@@ -3,7 +3,8 @@
 A schema is a frozen dataclass whose fields carry their type and, optionally, bounds in
 ``field(metadata=...)``. :func:`build` turns a TOML mapping into that dataclass, rejecting
 unknown keys, missing keys, wrong types and out-of-range values with a :class:`ConfigError`
-that names the file, the dotted key and the reason.
+that names the file, the dotted key and the reason. A ``Path`` field takes a string;
+:func:`merged` lays one table over another (per-vehicle tables over a default).
 """
 
 from __future__ import annotations
@@ -139,7 +140,24 @@ def _convert(tp: Any, value: Any, file: str | Path, key: str, meta: Any) -> Any:
         if not isinstance(value, str):
             raise ConfigError(file, key, f"must be a string, got {_kind(value)}")
         return value
+    if tp is Path:
+        if not isinstance(value, str):
+            raise ConfigError(file, key, f"must be a path string, got {_kind(value)}")
+        if not value:
+            raise ConfigError(file, key, "must not be an empty path")
+        return Path(value).expanduser()
     return value
+
+
+def merged(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with ``over`` laid on top, tables merged key by key (neither is modified)."""
+    out = dict(base)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merged(out[key], value)
+        else:
+            out[key] = value
+    return out
 
 
 def _check_bounds(value: float, file: str | Path, key: str, meta: Any) -> None:
