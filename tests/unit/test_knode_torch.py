@@ -1,0 +1,138 @@
+"""The torch training forms agree with the numpy / casadi forms the controllers fly."""
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from models import params  # noqa: E402
+from models.downwash import flow_frame_np, pair_wrench_np  # noqa: E402
+from models.integrators import rk4  # noqa: E402
+from models.knode import architecture, from_arrays, init_residual  # noqa: E402
+from models.nominal import f_nom_np  # noqa: E402
+from models.rotation import quat_from_rotvec_np, rotation_np  # noqa: E402
+from tools.knode.dataset import Samples  # noqa: E402
+from tools.knode.one_step import Batch, OneStepModel  # noqa: E402
+from tools.knode.physics_torch import dw_wrench_t, flow_frame_t  # noqa: E402
+from tools.knode.torch_model import KnodeTorch  # noqa: E402
+
+RNG = np.random.default_rng(5)
+DW = params.downwash("controller")
+
+
+def random_residual(arch_name):
+    base = init_residual(architecture(arch_name), 0)
+    arrays = {k: RNG.normal(scale=0.8, size=v.shape) for k, v in base.arrays().items()}
+    return from_arrays(base.arch, arrays, [0.3, 0.05, 0.0], [0.1, 0.04, 0.3])
+
+
+def random_pairs(n):
+    p_top = RNG.normal(scale=0.2, size=(n, 3))
+    p_low = p_top + np.c_[RNG.normal(scale=0.08, size=(n, 2)), -RNG.uniform(-0.1, 0.9, n)]
+    v_low = RNG.normal(scale=0.4, size=(n, 3))
+    q_top = quat_from_rotvec_np(RNG.normal(scale=0.3, size=(n, 3)))
+    return p_low, v_low, p_top, q_top
+
+
+def t(a):
+    return torch.as_tensor(np.asarray(a, dtype=float))
+
+
+@pytest.mark.parametrize("arch", ["hardware", "simulation"])
+def test_torch_and_casadi_agree_to_1e_9(arch):
+    residual = random_residual(arch)
+    net = KnodeTorch(residual)
+    mass = 0.034
+    f = residual.casadi_function(DW, mass)
+    p_low, v_low, p_top, q_top = random_pairs(200)
+    ff = flow_frame_t(t(p_low), t(v_low), t(p_top), t(q_top), DW)
+    acc = net.accel(ff, mass).detach().numpy()
+    assert np.count_nonzero(np.linalg.norm(acc, axis=1) > 1e-3) > 60
+    for i in range(len(p_low)):
+        got = np.array(f(p_low[i], v_low[i], p_top[i], q_top[i])).ravel()
+        np.testing.assert_allclose(got, acc[i], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(got, acc[i], rtol=1e-12, atol=1e-15)
+    ff_np = flow_frame_np(p_low, v_low, p_top, rotation_np(q_top), DW)
+    np.testing.assert_allclose(net.torque(ff).detach().numpy(), residual.torque_np(ff_np),
+                               rtol=1e-12, atol=1e-16)  # fmt: skip
+
+
+def test_exported_residual_equals_the_torch_module():
+    net = KnodeTorch(init_residual(architecture("simulation"), 4))
+    with torch.no_grad():
+        for p in net.parameters():
+            p.add_(torch.as_tensor(RNG.normal(size=tuple(p.shape))))
+    exported = net.to_residual({"seed": 4})
+    p_low, v_low, p_top, q_top = random_pairs(50)
+    ff = flow_frame_t(t(p_low), t(v_low), t(p_top), t(q_top), DW)
+    ff_np = flow_frame_np(p_low, v_low, p_top, rotation_np(q_top), DW)
+    np.testing.assert_allclose(net.force(ff).detach().numpy(), exported.force_np(ff_np), rtol=1e-13)
+
+
+def test_torch_flow_frame_and_dw_match_numpy():
+    p_low, v_low, p_top, q_top = random_pairs(200)
+    ff = flow_frame_t(t(p_low), t(v_low), t(p_top), t(q_top), DW)
+    ff_np = flow_frame_np(p_low, v_low, p_top, rotation_np(q_top), DW)
+    for name in ("z", "r", "v_axial", "e1", "e3", "gate"):
+        np.testing.assert_allclose(getattr(ff, name).numpy(), getattr(ff_np, name), atol=1e-14)
+    force, torque = dw_wrench_t(ff, DW)
+    f_np, tau_np = pair_wrench_np(p_low, v_low, p_top, rotation_np(q_top), DW)
+    assert np.count_nonzero(np.abs(f_np[:, 2]) > 1e-3) > 60
+    np.testing.assert_allclose(force.numpy(), f_np, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(torque.numpy(), tau_np, rtol=1e-12, atol=1e-17)
+
+
+def test_one_step_matches_numpy_rk4_of_the_flown_model():
+    """RK4 of f_nom + DW + residual with the source at constant velocity, both forms."""
+    residual = random_residual("hardware")
+    n, mass, dt = 20, 0.034, 0.01
+    env = params.environment()
+    p_low, v_low, p_top, q_top = random_pairs(n)
+    x0 = np.c_[
+        p_low, v_low, quat_from_rotvec_np(RNG.normal(scale=0.2, size=(n, 3))), np.zeros((n, 3))
+    ]
+    u = np.c_[RNG.uniform(0.2, 0.5, n), RNG.normal(scale=0.5, size=(n, 3))]
+    v_top = RNG.normal(scale=0.3, size=(n, 3))
+    s = Samples(x0, u, x0, p_top[:, None], v_top[:, None], q_top[:, None], np.ones((n, 1)),
+                np.full(n, mass), np.full(n, dt), np.full(n, "f"), np.zeros(n, bool))  # fmt: skip
+    pred = {k: OneStepModel.build(k, KnodeTorch(residual)).step(Batch.of(s)).detach().numpy()
+            for k in ("nominal", "dw", "knode_dw")}  # fmt: skip
+    rot_top = rotation_np(q_top)
+    for i in range(n):
+
+        def f(aug, ui, i=i, with_dw=True, with_res=True):
+            x, pt = aug[:10], aug[10:]
+            a = np.zeros(3)
+            if with_dw:
+                a += pair_wrench_np(x[:3], x[3:6], pt, rot_top[i], DW)[0] / mass
+            if with_res:
+                a += residual.pair_accel_np(x[:3], x[3:6], pt, rot_top[i], DW, mass)
+            return np.r_[f_nom_np(x, ui, mass, env.gravity_m_s2, a), v_top[i]]
+
+        aug = np.r_[x0[i, :10], p_top[i]]
+        for kind, kw in (("nominal", dict(with_dw=False, with_res=False)),
+                         ("dw", dict(with_res=False)), ("knode_dw", {})):  # fmt: skip
+            want = rk4(lambda a, b, kw=kw: f(a, b, **kw), aug, u[i], dt)[:10]
+            np.testing.assert_allclose(pred[kind][i], want, rtol=1e-12, atol=1e-14)
+    assert np.max(np.abs(pred["knode_dw"] - pred["dw"])) > 1e-7
+
+
+def test_gradients_reach_every_weight():
+    residual = init_residual(architecture("hardware"), 1)
+    net = KnodeTorch(residual)
+    n = 16
+    p_low, v_low, p_top, q_top = random_pairs(n)
+    x0 = np.c_[p_low, v_low, np.tile([0, 0, 0, 1.0], (n, 1)), np.zeros((n, 3))]
+    u = np.c_[np.full(n, 0.33), np.zeros((n, 3))]
+    s = Samples(x0, u, x0 + 0.001, p_top[:, None], np.zeros((n, 1, 3)), q_top[:, None],
+                np.ones((n, 1)), np.full(n, 0.034), np.full(n, 0.01), np.full(n, "f"),
+                np.zeros(n, bool))  # fmt: skip
+    model = OneStepModel.build("knode_dw", net)
+    for _ in range(2):  # the zero output layer first gets a gradient, then the hidden one
+        loss = torch.sum((model.step(Batch.of(s)) - t(s.x1[:, :10])) ** 2)
+        net.zero_grad()
+        loss.backward()
+        with torch.no_grad():
+            for p in net.parameters():
+                p.sub_(10.0 * p.grad)
+    assert all(float(p.grad.abs().sum()) > 0 for p in net.parameters())

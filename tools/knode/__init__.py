@@ -1,0 +1,1 @@
+"""Training tools of the KNODE-DW residual (torch is imported only under tools/)."""

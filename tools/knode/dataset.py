@@ -1,0 +1,238 @@
+"""Training samples for the KNODE-DW residual from flight logs (any simulated or real flight).
+
+Every vehicle's states are resampled to a common grid of period dt (linear interpolation of
+position, velocity and body rates; normalised linear interpolation of the sign-aligned
+quaternion; grid points further than ``max_gap_s`` from a logged state are invalid). The
+command of an interval [t_k, t_k+1] is the time average of the logged commands held from
+their time stamps (zero-order hold), which is exact for the piecewise-constant input an RK4
+step of length dt assumes when commands are slower than dt and the best constant otherwise.
+
+A sample is (x_k, u_k, x_k+1) of a learning vehicle with the states of every other vehicle
+at t_k (sources; the model propagates them at constant velocity over the step and the pair
+gate removes those not above). Units SI, world frame, quaternions xyzw.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from models import params
+from models.downwash import flow_frame_np
+from models.flightlog import FlightLog, read_flight_log
+from models.rotation import rotation_np
+
+SOURCE_PREFERENCE = ("plant", "mocap", "replay")
+
+
+@dataclass(frozen=True)
+class Track:
+    """One vehicle on the common grid: x (n, 13), u (n, 4) interval-average commands."""
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    valid: np.ndarray  # (n,) state known at t_k and command known over [t_k, t_k+1]
+    state_valid: np.ndarray  # (n,) state known at t_k (enough for a source vehicle)
+    has_rates: bool
+    mass_kg: float
+
+
+@dataclass(frozen=True)
+class Samples:
+    """One-step samples (numpy); K = number of other vehicles (sources)."""
+
+    x0: np.ndarray  # (n, 13)
+    u: np.ndarray  # (n, 4)
+    x1: np.ndarray  # (n, 13)
+    top_p: np.ndarray  # (n, K, 3)
+    top_v: np.ndarray  # (n, K, 3)
+    top_q: np.ndarray  # (n, K, 4)
+    top_mask: np.ndarray  # (n, K) 1 where the source's state is known
+    mass: np.ndarray  # (n,)
+    dt: np.ndarray  # (n,)
+    flight: np.ndarray  # (n,) str, the flight directory name
+    has_rates: np.ndarray  # (n,) bool: x0/x1 carry measured body rates
+
+    def __len__(self) -> int:
+        return int(self.x0.shape[0])
+
+    def select(self, keep: np.ndarray) -> Samples:
+        return Samples(**{f.name: getattr(self, f.name)[keep] for f in fields(self)})
+
+
+def concat(parts: list[Samples]) -> Samples:
+    """Concatenate samples, padding the source axis with absent (masked) sources."""
+    k = max(p.top_p.shape[1] for p in parts)
+
+    def pad(a, fill):
+        extra = k - a.shape[1]
+        if extra == 0:
+            return a
+        shape = (a.shape[0], extra, *a.shape[2:])
+        return np.concatenate([a, np.broadcast_to(fill, shape)], axis=1)
+
+    out = {}
+    for f in fields(Samples):
+        arrays = [getattr(p, f.name) for p in parts]
+        if f.name == "top_q":
+            arrays = [pad(a, np.array([0.0, 0.0, 0.0, 1.0])) for a in arrays]
+        elif f.name in ("top_p", "top_v", "top_mask"):
+            arrays = [pad(a, 0.0) for a in arrays]
+        out[f.name] = np.concatenate(arrays, axis=0)
+    return Samples(**out)
+
+
+def choose_source(log: FlightLog, vehicle: str, source: str | None) -> str:
+    found = log.sources(vehicle)
+    if source is not None:
+        if source not in found:
+            raise ValueError(f"{log.directory}: {vehicle} has no {source!r} states ({found})")
+        return source
+    for s in SOURCE_PREFERENCE:
+        if s in found:
+            return s
+    if not found:
+        raise ValueError(f"{log.directory}: {vehicle} has no states")
+    return found[0]
+
+
+def sample_period(log: FlightLog, vehicle: str, source: str) -> float:
+    """The log's sample period [s]: meta ``sample_period_s`` or the median state interval."""
+    if "sample_period_s" in log.meta:
+        return float(log.meta["sample_period_s"])
+    t, _ = log.states(vehicle, source)
+    return float(np.median(np.diff(np.unique(t))))
+
+
+def _interp_states(t, x, grid, max_gap_s):
+    order = np.argsort(t, kind="stable")
+    t, x = t[order], x[order].copy()
+    q = x[:, 6:10]
+    flips = np.cumsum(np.r_[0, np.sum(q[1:] * q[:-1], axis=1) < 0]) % 2 == 1
+    q[flips] *= -1.0
+    out = np.stack([np.interp(grid, t, x[:, i]) for i in range(13)], axis=-1)
+    out[:, 6:10] /= np.linalg.norm(out[:, 6:10], axis=1, keepdims=True)
+    idx = np.clip(np.searchsorted(t, grid), 1, len(t) - 1)
+    gap = t[idx] - t[idx - 1]
+    near = np.minimum(np.abs(grid - t[idx - 1]), np.abs(t[idx] - grid))
+    valid = (grid >= t[0]) & (grid <= t[-1]) & ((gap <= max_gap_s) | (near <= 1e-9))
+    return out, valid
+
+
+def _average_commands(tu, u, grid, dt, max_gap_s):
+    """Mean of the zero-order-held commands over each [grid_k, grid_k + dt]."""
+    order = np.argsort(tu, kind="stable")
+    tu, u = tu[order], u[order]
+    cum = np.r_[np.zeros((1, 4)), np.cumsum(u[:-1] * np.diff(tu)[:, None], axis=0)]
+
+    def integral(t):
+        j = np.clip(np.searchsorted(tu, t, side="right") - 1, 0, len(tu) - 1)
+        return cum[j] + u[j] * (t - tu[j])[:, None], t - tu[j]
+
+    left, _ = integral(grid)
+    right, staleness = integral(grid + dt)
+    valid = (grid >= tu[0]) & (staleness <= max_gap_s)
+    return (right - left) / dt, valid
+
+
+def resample_flight(
+    log: FlightLog, dt: float, source: str | None = None, max_gap_s: float | None = None
+) -> dict[str, Track]:
+    """Every vehicle with states and commands, on one grid of period dt."""
+    gap = max_gap_s if max_gap_s is not None else max(2.5 * dt, 0.03)
+    vehicles = [v for v in log.vehicles() if log.sources(v)]
+    starts, ends, data = [], [], {}
+    for v in vehicles:
+        t, x = log.states(v, choose_source(log, v, source))
+        data[v] = (t, x)
+        starts.append(t.min())
+        ends.append(t.max())
+    if not data:
+        return {}
+    grid = np.arange(min(starts), max(ends) + 0.5 * dt, dt)
+    tracks = {}
+    default_mass = params.crazyflie().mass_kg
+    for v, (t, x) in data.items():
+        xg, valid = _interp_states(t, x, grid, gap)
+        tu, u = log.commands(v)
+        if tu.size >= 2:
+            ug, uvalid = _average_commands(tu, u, grid, dt, gap)
+        else:
+            ug, uvalid = np.zeros((grid.size, 4)), np.zeros(grid.size, dtype=bool)
+        mass = float(log.meta.get("vehicles", {}).get(v, {}).get("mass_kg", default_mass))
+        has_rates = bool(np.any(x[:, 10:13] != 0.0))
+        tracks[v] = Track(grid, xg, ug, valid & uvalid, valid, has_rates, mass)
+    return tracks
+
+
+def flight_samples(
+    log: FlightLog,
+    dt: float,
+    source: str | None = None,
+    vehicles: list[str] | None = None,
+    min_gate: float = 1e-6,
+) -> Samples | None:
+    """One-step samples of the learning vehicles of one flight (default: every vehicle that is
+    ever below another); only samples with a pair gate above ``min_gate`` are kept, the others
+    carry no information about the residual."""
+    tracks = resample_flight(log, dt, source)
+    dw = params.downwash("controller")
+    parts = []
+    for v, tr in tracks.items():
+        if vehicles is not None and v not in vehicles:
+            continue
+        others = [o for o in tracks if o != v]
+        if not others:
+            continue
+        ok = tr.valid[:-1] & tr.valid[1:]
+        top_x = np.stack([tracks[o].x for o in others], axis=1)[:-1]  # (n-1, K, 13)
+        top_ok = np.stack([tracks[o].state_valid for o in others], axis=1)[:-1]
+        ff = flow_frame_np(
+            tr.x[:-1, None, 0:3], tr.x[:-1, None, 3:6], top_x[..., 0:3],
+            rotation_np(top_x[..., 6:10]), dw,
+        )  # fmt: skip
+        g = np.where(top_ok, ff.gate, 0.0).sum(axis=1)
+        keep = ok & (g > min_gate)
+        n = int(keep.sum())
+        if n == 0:
+            continue
+        parts.append(
+            Samples(
+                x0=tr.x[:-1][keep],
+                u=tr.u[:-1][keep],
+                x1=tr.x[1:][keep],
+                top_p=top_x[keep][..., 0:3],
+                top_v=top_x[keep][..., 3:6],
+                top_q=top_x[keep][..., 6:10],
+                top_mask=top_ok[keep].astype(float),
+                mass=np.full(n, tr.mass_kg),
+                dt=np.full(n, dt),
+                flight=np.full(n, log.directory.name),
+                has_rates=np.full(n, tr.has_rates),
+            )
+        )
+    return concat(parts) if parts else None
+
+
+def load_samples(
+    directories: list[str | Path], dt: float | None = None, source: str | None = None
+) -> tuple[Samples, dict[str, float]]:
+    """Samples of several flights; returns them and the sample period used per flight."""
+    parts, periods = [], {}
+    for d in directories:
+        log = read_flight_log(d)
+        if dt is None:
+            v = next(v for v in log.vehicles() if log.sources(v))
+            period = sample_period(log, v, choose_source(log, v, source))
+        else:
+            period = dt
+        s = flight_samples(log, period, source)
+        periods[str(d)] = period
+        if s is not None:
+            parts.append(s)
+    if not parts:
+        raise ValueError(f"no downwash samples in {[str(d) for d in directories]}")
+    return concat(parts), periods

@@ -1,0 +1,47 @@
+"""Training settings of the KNODE-DW residual (defaults here; a TOML file may override them)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+from models.schema import bounded, build, read_toml
+
+
+@dataclass(frozen=True)
+class LossWeights:
+    """Row weights of the one-step loss; errors are divided by dt first (rate units)."""
+
+    position: float = bounded(1.0, ge=0.0)
+    velocity: float = bounded(10.0, ge=0.0)
+    attitude: float = bounded(0.1, ge=0.0)
+    rates: float = bounded(0.001, ge=0.0)
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    """Architecture, optimiser and data settings; times in s.
+
+    ``sample_period_s = 0`` uses each log's own sample period; ``source = ""`` picks the
+    state source per vehicle (plant truth, else mocap). ``rate_time_constant_s`` is the
+    first-order rate-loop lag of the 13-state model (torque branch only).
+    """
+
+    arch: Literal["hardware", "simulation"] = "hardware"
+    hidden: tuple[int, ...] = bounded((), ge=1)
+    seed: int = bounded(0, ge=0)
+    epochs: int = bounded(300, ge=1, le=100000)
+    batch_size: int = bounded(256, ge=1)
+    learning_rate: float = bounded(3e-3, gt=0.0, le=1.0)
+    patience_epochs: int = bounded(40, ge=1)
+    min_improvement: float = bounded(1e-4, ge=0.0, doc="relative, on the validation loss")
+    val_fraction: float = bounded(0.25, gt=0.0, lt=1.0)
+    sample_period_s: float = bounded(0.0, ge=0.0, le=0.5)
+    source: str = ""
+    rate_time_constant_s: float = bounded(0.03, gt=0.0, le=1.0)
+    loss: LossWeights = field(default_factory=LossWeights)
+
+
+def load_settings(path: str | Path) -> TrainSettings:
+    return build(TrainSettings, read_toml(path), path)
