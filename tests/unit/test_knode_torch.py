@@ -34,6 +34,17 @@ def random_pairs(n):
     return p_low, v_low, p_top, q_top
 
 
+def samples(x0, u, x1, p_top, v_top, q_top, mass, dt):
+    """Samples with one source per row."""
+    n = x0.shape[0]
+    return Samples(
+        t=np.zeros(n), vehicle=np.full(n, "low"), x0=x0, u=u, x1=x1,
+        top_p=p_top[:, None], top_v=v_top[:, None], top_q=q_top[:, None],
+        top_mask=np.ones((n, 1)), mass=np.full(n, mass), dt=np.full(n, dt),
+        flight=np.full(n, "f"), has_rates=np.zeros(n, bool),
+    )  # fmt: skip
+
+
 def t(a):
     return torch.as_tensor(np.asarray(a, dtype=float))
 
@@ -93,8 +104,7 @@ def test_one_step_matches_numpy_rk4_of_the_flown_model():
     ]
     u = np.c_[RNG.uniform(0.2, 0.5, n), RNG.normal(scale=0.5, size=(n, 3))]
     v_top = RNG.normal(scale=0.3, size=(n, 3))
-    s = Samples(x0, u, x0, p_top[:, None], v_top[:, None], q_top[:, None], np.ones((n, 1)),
-                np.full(n, mass), np.full(n, dt), np.full(n, "f"), np.zeros(n, bool))  # fmt: skip
+    s = samples(x0, u, x0, p_top, v_top, q_top, mass, dt)
     pred = {k: OneStepModel.build(k, KnodeTorch(residual)).step(Batch.of(s)).detach().numpy()
             for k in ("nominal", "dw", "knode_dw")}  # fmt: skip
     rot_top = rotation_np(q_top)
@@ -124,9 +134,7 @@ def test_gradients_reach_every_weight():
     p_low, v_low, p_top, q_top = random_pairs(n)
     x0 = np.c_[p_low, v_low, np.tile([0, 0, 0, 1.0], (n, 1)), np.zeros((n, 3))]
     u = np.c_[np.full(n, 0.33), np.zeros((n, 3))]
-    s = Samples(x0, u, x0 + 0.001, p_top[:, None], np.zeros((n, 1, 3)), q_top[:, None],
-                np.ones((n, 1)), np.full(n, 0.034), np.full(n, 0.01), np.full(n, "f"),
-                np.zeros(n, bool))  # fmt: skip
+    s = samples(x0, u, x0 + 0.001, p_top, np.zeros((n, 3)), q_top, 0.034, 0.01)
     model = OneStepModel.build("knode_dw", net)
     for _ in range(2):  # the zero output layer first gets a gradient, then the hidden one
         loss = torch.sum((model.step(Batch.of(s)) - t(s.x1[:, :10])) ** 2)

@@ -44,6 +44,8 @@ class Track:
 class Samples:
     """One-step samples (numpy); K = number of other vehicles (sources)."""
 
+    t: np.ndarray  # (n,) time of x0 [s]
+    vehicle: np.ndarray  # (n,) str, the learning vehicle
     x0: np.ndarray  # (n, 13)
     u: np.ndarray  # (n, 4)
     x1: np.ndarray  # (n, 13)
@@ -201,6 +203,8 @@ def flight_samples(
             continue
         parts.append(
             Samples(
+                t=tr.t[:-1][keep],
+                vehicle=np.full(n, v),
                 x0=tr.x[:-1][keep],
                 u=tr.u[:-1][keep],
                 x1=tr.x[1:][keep],
