@@ -48,11 +48,13 @@ def synthesise_flight(
     physics_step_s: float = 0.002,
     seed: int = 0,
     noise_m_s: float = 0.0,
+    dw_set: str = "truth",
 ) -> Path:
     """``scenario``: "static_top" (top hovers, the lower flies a line beneath) or "stacked"
-    (both move together). Velocities get white noise of ``noise_m_s`` when logged."""
+    (both move together). Velocities get white noise of ``noise_m_s`` when logged; ``dw_set``
+    names the DW constant set of the simulated world."""
     vp, env = params.crazyflie(), params.environment()
-    truth = params.downwash("truth")
+    truth = params.downwash(dw_set)
     m, g = vp.mass_kg, env.gravity_m_s2
     rng = np.random.default_rng(seed)
     names = ("top", "low")
