@@ -10,7 +10,10 @@
   each step, the sources propagated at constant velocity as in the MPC; RMSE of the per-step
   velocity derivative and the velocity / position error at the horizon's end.
 
-Only samples where a source's pair gate is open enter (elsewhere the three models coincide).
+``truth_dw`` is a reference, not a candidate: the DW model with the simulator's truth
+constants (the floor a perfect DW model reaches in these tests on a simulated flight; on a
+hardware flight it means nothing). Only samples where a source's pair gate is open enter
+(elsewhere the models coincide).
 Prints a table; with ``--json`` the last line is one JSON object of the figures.
 """
 
@@ -31,14 +34,14 @@ from models.nominal import f_nom_np
 from models.rotation import rotation_np
 from tools.knode.dataset import choose_source, flight_samples, resample_flight, sample_period
 
-KINDS = ("nominal", "dw", "knode_dw")
+KINDS = ("nominal", "dw", "knode_dw", "truth_dw")
 
 
 def interaction_accel(kind, residual, x, top_p, top_v, top_q, mask, mass):
     """Modelled interaction acceleration (n, 3) [m/s^2] on the lower vehicle, world frame."""
     if kind == "nominal":
         return np.zeros(x.shape[:-1] + (3,))
-    dw = params.downwash("controller")
+    dw = params.downwash("truth" if kind == "truth_dw" else "controller")
     rot = rotation_np(top_q)
     p, v = x[..., None, 0:3], x[..., None, 3:6]
     force = pair_force_np(p, v, top_p, rot, dw)

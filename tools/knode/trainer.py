@@ -27,7 +27,10 @@ from .one_step import Batch, OneStepModel, row_weights, velocity_derivative_erro
 from .settings import TrainSettings
 from .torch_model import KnodeTorch
 
-_STD_FLOOR = (0.02, 0.01, 0.05)  # m, m, m/s: keeps the normalisation sane on narrow data
+# Floors of the input std [m, m, m/s]. The training flights barely excite v_z^F (both
+# scenarios fly level), so without a wide floor the network could key on velocity noise and
+# extrapolate wildly when the MPC predicts a climb or a sink.
+_STD_FLOOR = (0.05, 0.05, 0.5)
 
 
 def split_by_flight(dirs: list[Path], fraction: float, seed: int) -> tuple[list, list]:
