@@ -1,0 +1,271 @@
+"""The optimal control problem of paper eq. 3 and its Gauss-Newton QP, built in casadi.
+
+Decision variables w = [x_0, u_0, x_1, u_1, ..., x_{N-1}, u_{N-1}, x_N] (the order hpipm
+requires). Stage cost ||x_j - x_ref_j||_Q^2 + ||u_j - u_ref||_R^2, terminal
+||x_N - x_ref_N||_P^2 with P = terminal_scale * Q. The input is penalised against its
+reference (hover thrust corrected for the modelled disturbance, zero rates) rather than against
+zero, as practical implementations do. Dynamics x_{j+1} = RK4(model, x_j, u_j, step_s), with
+the interaction acceleration held over each step at its value at the step's start (one
+downwash evaluation per stage instead of four).
+
+Runtime parameters (:class:`ParamLayout`, never a rebuild): the position/velocity reference
+of every stage, the yaw reference, the input reference, the L1 estimate, and each neighbour's
+position, velocity, attitude and presence; neighbours are propagated at constant velocity
+over the horizon inside the model (KNODE-DW paper section III-B).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from groundstation.control.model import NeighbourSymbols, PredictionModel
+from groundstation.control.settings import ControllerSettings
+from models.integrators import rk4
+from models.state import NU, NX
+
+# Offsets inside one neighbour's parameter block.
+NB_POS, NB_VEL, NB_QUAT, NB_PRESENT = slice(0, 3), slice(3, 6), slice(6, 10), 10
+
+
+@dataclass(frozen=True)
+class ParamLayout:
+    """Where each runtime parameter sits in the flat parameter vector."""
+
+    n_stages: int
+    max_neighbours: int
+    neighbour_size: int = 11  # position 3, velocity 3, quaternion 4, presence 1
+
+    @property
+    def ref(self) -> slice:
+        """Reference [p(3), v(3)] of stages 0..N, stage-major."""
+        return slice(0, 6 * (self.n_stages + 1))
+
+    @property
+    def yaw(self) -> int:
+        return self.ref.stop
+
+    @property
+    def u_ref(self) -> slice:
+        return slice(self.yaw + 1, self.yaw + 1 + NU)
+
+    @property
+    def a_sigma(self) -> slice:
+        return slice(self.u_ref.stop, self.u_ref.stop + 3)
+
+    def neighbour(self, m: int) -> slice:
+        start = self.a_sigma.stop + self.neighbour_size * m
+        return slice(start, start + self.neighbour_size)
+
+    @property
+    def size(self) -> int:
+        return self.a_sigma.stop + self.neighbour_size * self.max_neighbours
+
+    def pack(
+        self,
+        ref_pv: np.ndarray,
+        yaw: float,
+        u_ref: np.ndarray,
+        a_sigma: np.ndarray,
+        neighbours: list[np.ndarray],
+    ) -> np.ndarray:
+        """Flat parameters from ref_pv (N+1, 6), and neighbour rows [p, v, q] (10 each)."""
+        out = np.zeros(self.size)
+        out[self.ref] = np.asarray(ref_pv, dtype=float).ravel()
+        out[self.yaw] = yaw
+        out[self.u_ref] = u_ref
+        out[self.a_sigma] = a_sigma
+        for m, row in enumerate(neighbours[: self.max_neighbours]):
+            out[self.neighbour(m)] = np.r_[row, 1.0]
+        return out
+
+
+@dataclass(frozen=True)
+class QpFunctions:
+    """Casadi functions of the Gauss-Newton QP and its solvers; built once per problem."""
+
+    qp_data: ca.Function  # (w_prev, phi, x0, p) -> (g, a, gap, lbx, ubx, lbx/ubx_free, w_bar)
+    bounds_violation: ca.Function  # (w) -> max input-bound violation
+    interaction: ca.Function  # (x, p) -> modelled interaction acceleration now
+    hessian: ca.DM
+    solver: ca.Function  # hpipm
+    rollout: ca.Function  # (x0, U (4, N), p) -> X (10, N+1)
+
+
+class OcpBuilder:
+    """Builds the QP functions of one controller; pure and deterministic."""
+
+    def __init__(self, settings: ControllerSettings, model: PredictionModel) -> None:
+        self.settings = settings
+        self.model = model
+        self.layout = ParamLayout(settings.horizon_steps, settings.max_neighbours)
+
+    @property
+    def n_stages(self) -> int:
+        return self.settings.horizon_steps
+
+    @property
+    def n_w(self) -> int:
+        return self.n_stages * (NX + NU) + NX
+
+    def _stage(self, x, u, p, t_ahead):
+        """x_{k+1} from x_k, u_k at t_ahead = k step_s into the horizon (casadi)."""
+        lay, dt = self.layout, self.settings.step_s
+        neighbours = self._neighbours(p, t_ahead)
+        a_ext = self.model.interaction_accel(x, neighbours) + p[lay.a_sigma]
+
+        def f(xx, uu):
+            return self.model.xdot_with(xx, uu, a_ext)
+
+        return rk4(f, x, u, dt)
+
+    def _neighbours(self, p, t_ahead) -> list[NeighbourSymbols]:
+        out = []
+        for m in range(self.layout.max_neighbours):
+            nb = p[self.layout.neighbour(m)]
+            position = nb[NB_POS] + t_ahead * nb[NB_VEL]
+            out.append(NeighbourSymbols(position, nb[NB_QUAT], nb[NB_PRESENT]))
+        return out
+
+    def stage_function(self) -> ca.Function:
+        """(x, u, p, t_ahead) -> (x_next, A, B): one stage and its Jacobians, in SX."""
+        x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
+        p, t_ahead = ca.SX.sym("p", self.layout.size), ca.SX.sym("t_ahead")
+        x_next = self._stage(x, u, p, t_ahead)
+        return ca.Function(
+            "stage", [x, u, p, t_ahead], [x_next, ca.jacobian(x_next, x), ca.jacobian(x_next, u)]
+        )
+
+    def interaction_function(self) -> ca.Function:
+        """(x, p) -> modelled interaction acceleration now [m/s^2, world]."""
+        x, p = ca.SX.sym("x", NX), ca.SX.sym("p", self.layout.size)
+        return ca.Function(
+            "interaction", [x, p], [self.model.interaction_accel(x, self._neighbours(p, 0.0))]
+        )
+
+    def x_ref(self, p, k: int):
+        lay = self.layout
+        ref = p[lay.ref][6 * k : 6 * k + 6]
+        half = 0.5 * p[lay.yaw]
+        return ca.vertcat(ref, 0, 0, ca.sin(half), ca.cos(half))
+
+    def weights(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        w = self.settings.weights
+        q = np.r_[w.position, w.velocity, w.attitude]
+        r = np.r_[w.thrust, w.rates]
+        return q, r, w.terminal_scale * q
+
+    def hessian(self) -> ca.DM:
+        q, r, p = self.weights()
+        diag = np.concatenate([np.r_[q, r]] * self.n_stages + [p])
+        return ca.DM(ca.Sparsity.diag(self.n_w), 2.0 * diag)
+
+    def input_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        s = self.settings
+        lo = np.r_[s.thrust_min_n, -np.asarray(s.rate_max_rad_s)]
+        hi = np.r_[s.thrust_max_n, np.asarray(s.rate_max_rad_s)]
+        return lo, hi
+
+    def _split(self, w):
+        n = self.n_stages
+        xs = [w[k * (NX + NU) : k * (NX + NU) + NX] for k in range(n + 1)]
+        us = [w[k * (NX + NU) + NX : (k + 1) * (NX + NU)] for k in range(n)]
+        return xs, us
+
+    def _shift(self, w_prev, phi):
+        """Plan re-sampled phi steps later (0 <= phi <= 1): states interpolated, inputs held."""
+        xs, us = self._split(w_prev)
+        n = self.n_stages
+        parts = []
+        for k in range(n):
+            parts += [(1 - phi) * xs[k] + phi * xs[k + 1], us[k]]
+        parts.append(xs[n])
+        return ca.vertcat(*parts)
+
+    def build(self) -> QpFunctions:
+        n, lay = self.n_stages, self.layout
+        stages = self.stage_function().map(n, "serial")
+        w_prev, phi = ca.MX.sym("w_prev", self.n_w), ca.MX.sym("phi")
+        x0, p = ca.MX.sym("x0", NX), ca.MX.sym("p", lay.size)
+        w_bar = self._shift(w_prev, phi)
+        xs, us = self._split(w_bar)
+        t_ahead = ca.DM(self.settings.step_s * np.arange(n)).T
+        x_next, a_all, b_all = stages(ca.horzcat(*xs[:n]), ca.horzcat(*us), p, t_ahead)
+
+        rows, gaps, refs = [], [], []
+        for k in range(n):
+            row = [a_all[:, k * NX : (k + 1) * NX], b_all[:, k * NU : (k + 1) * NU], -ca.MX.eye(NX)]
+            if k > 0:
+                row.insert(0, ca.MX(NX, k * (NX + NU)))
+            tail = self.n_w - (k + 1) * (NX + NU) - NX
+            if tail > 0:
+                row.append(ca.MX(NX, tail))
+            rows.append(ca.horzcat(*row))
+            gaps.append(xs[k + 1] - x_next[:, k])
+            refs += [self.x_ref(p, k), p[lay.u_ref]]
+        refs.append(self.x_ref(p, n))
+        a_mat = ca.vertcat(*rows)
+        hess = self.hessian()
+        g = ca.mtimes(ca.MX(hess), w_bar - ca.vertcat(*refs))
+
+        lo_u, hi_u = self.input_bounds()
+        free = ca.MX(np.full(NX, np.inf))
+        lbw, ubw = [], []
+        for k in range(n):
+            lbw += [x0 - xs[0] if k == 0 else -free, lo_u - us[k]]
+            ubw += [x0 - xs[0] if k == 0 else free, hi_u - us[k]]
+        lbw = ca.vertcat(*lbw, -free)
+        ubw = ca.vertcat(*ubw, free)
+        # Without input bounds: the unconstrained QP is solved first; when its solution
+        # satisfies the bounds it is the constrained optimum too (convex QP).
+        rest = ca.MX(np.full(self.n_w - NX, np.inf))
+        lbw_free = ca.vertcat(x0 - xs[0], -rest)
+        ubw_free = ca.vertcat(x0 - xs[0], rest)
+        qp_data = ca.Function(
+            "qp_data",
+            [w_prev, phi, x0, p],
+            [g, a_mat, ca.vertcat(*gaps), lbw, ubw, lbw_free, ubw_free, w_bar],
+            ["w_prev", "phi", "x0", "p"],
+            ["g", "a", "gap", "lbx", "ubx", "lbx_free", "ubx_free", "w_bar"],
+        )
+
+        w = ca.SX.sym("w", self.n_w)
+        _, u_all = self._split(w)
+        viol = ca.vertcat(*[ca.vertcat(lo_u - uk, uk - hi_u) for uk in u_all])
+        bounds_violation = ca.Function("bounds_violation", [w], [ca.mmax(viol)])
+
+        u_seq = ca.MX.sym("U", NU, n)
+        stage = self.stage_function()
+        traj, x_k = [x0], x0
+        for k in range(n):
+            x_k = stage(x_k, u_seq[:, k], p, k * self.settings.step_s)[0]
+            traj.append(x_k)
+        rollout = ca.Function("rollout", [x0, u_seq, p], [ca.horzcat(*traj)])
+
+        sparsity = {"h": hess.sparsity(), "a": a_mat.sparsity()}
+        return QpFunctions(
+            qp_data,
+            bounds_violation,
+            self.interaction_function(),
+            hess,
+            self._hpipm(sparsity),
+            rollout,
+        )
+
+    def _hpipm(self, sparsity) -> ca.Function:
+        n = self.n_stages
+        return ca.conic(
+            "qp",
+            "hpipm",
+            sparsity,
+            {
+                "N": n,
+                "nx": [NX] * (n + 1),
+                "nu": [NU] * n + [0],
+                "ng": [0] * (n + 1),
+                "hpipm": {"mode": "speed_abs", "iter_max": 50},
+                "error_on_fail": False,
+            },
+        )

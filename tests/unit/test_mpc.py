@@ -1,0 +1,137 @@
+"""The NMPC: tracking on the nominal model, warm starts, and safe commands on failure."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from groundstation.control.controller import VehicleController
+from groundstation.control.mpc import STATUS_FAILED, STATUS_HOVER, STATUS_LATE, STATUS_OK
+from groundstation.control.settings import ControllerSettings
+from models import params
+from models.integrators import rk4
+from models.nominal import f_nom_np
+from models.state import NX, POS, QUAT
+
+MASS = 0.034
+G = params.environment().gravity_m_s2
+HOVER = np.r_[0.0, 0.0, 1.0, 0, 0, 0, 0, 0, 0, 1.0]
+
+
+def make(mode="rti", clock=None, **kw):
+    settings = ControllerSettings(variant="mpc", mode=mode, **kw)
+    extra = {"clock": clock} if clock else {}
+    return VehicleController("cf", settings, MASS, 0.0025, compile_code=False, **extra)
+
+
+def reference_to(ctrl, target):
+    n = ctrl.settings.horizon_steps
+    return np.tile(np.r_[target, 0, 0, 0], (n + 1, 1))
+
+
+def fly(ctrl, x, target, seconds, dt=0.0025):
+    state = ctrl.initial_state()
+    f = lambda xx, uu: f_nom_np(xx, uu, MASS, G)  # noqa: E731
+    log = []
+    for k in range(int(seconds / dt)):
+        state, out = ctrl.step(state, x, [], k * dt, reference_to(ctrl, target))
+        assert np.all(np.isfinite(out.u))
+        x = rk4(f, x, out.u, dt)
+        x[QUAT] /= np.linalg.norm(x[QUAT])
+        log.append((k * dt, x.copy(), out))
+    return log
+
+
+def test_one_metre_step_settles_within_5cm_in_under_1p5s():
+    log = fly(make(), HOVER.copy(), np.r_[1.0, 0.0, 1.0], 2.5)
+    err = np.array([np.linalg.norm(x[POS] - [1.0, 0.0, 1.0]) for _, x, _ in log])
+    times = np.array([t for t, _, _ in log])
+    outside = times[err > 0.05]
+    assert outside.max() < 1.5
+    assert all(out.status == STATUS_OK for _, _, out in log)
+
+
+def test_converge_mode_reaches_the_tolerance_and_agrees_with_rti_at_a_fixed_point():
+    ctrl = make(mode="converge", max_iterations=30, tolerance=1e-8)
+    ref = reference_to(ctrl, np.r_[0.3, 0.0, 1.0])
+    _, out = ctrl.step(ctrl.initial_state(), HOVER, [], 0.0, ref)
+    assert out.status == STATUS_OK and 1 < out.iterations < 30
+    # iterating RTI from the converged plan at the same time changes nothing
+    rti = make()
+    state = rti.initial_state()
+    state = type(state)(out.plan, None, out.u)
+    _, again = rti.step(state, HOVER, [], 0.0, ref)
+    np.testing.assert_allclose(again.u, out.u, atol=1e-6)
+
+
+def test_inputs_respect_the_bounds():
+    log = fly(make(), HOVER.copy(), np.r_[3.0, 0.0, 2.0], 0.5)
+    lo = np.r_[0.0, -np.array(ControllerSettings().rate_max_rad_s)]
+    hi = np.r_[ControllerSettings().thrust_max_n, ControllerSettings().rate_max_rad_s]
+    us = np.array([out.u for _, _, out in log])
+    assert np.all(us >= lo - 1e-6) and np.all(us <= hi + 1e-6)
+    assert np.any(np.isclose(us[:, 0], hi[0], atol=1e-4))  # saturated at some point
+
+
+class StepClock:
+    """A clock that advances a fixed amount at every reading [s]."""
+
+    def __init__(self, step_s):
+        self.ticks = itertools.count()
+        self.step_s = step_s
+
+    def __call__(self):
+        return next(self.ticks) * self.step_s
+
+
+def test_a_solve_over_its_deadline_returns_the_previous_plan():
+    ctrl = make(clock=StepClock(0.004))  # every solve appears to take 4 ms
+    ref = reference_to(ctrl, np.r_[0.5, 0.0, 1.0])
+    state, first = ctrl.step(ctrl.initial_state(), HOVER, [], 0.0, ref, deadline_ms=10.0)
+    assert first.status == STATUS_OK
+    _, late = ctrl.step(state, HOVER, [], 0.0025, ref, deadline_ms=1.0)
+    assert late.status == STATUS_LATE
+    np.testing.assert_allclose(late.u, first.plan.input_at(0.0025))
+
+
+def test_without_a_plan_a_late_solve_hovers():
+    ctrl = make(clock=StepClock(0.004))
+    _, out = ctrl.step(
+        ctrl.initial_state(), HOVER, [], 0.0, reference_to(ctrl, HOVER[POS]), deadline_ms=1.0
+    )
+    assert out.status == STATUS_HOVER
+    np.testing.assert_allclose(out.u, [MASS * G, 0, 0, 0])
+
+
+def test_a_neighbour_with_an_unknown_state_is_left_out():
+    settings = ControllerSettings(variant="dw_mpc")
+    ctrl = VehicleController("cf", settings, MASS, 0.0025, compile_code=False)
+    above = np.r_[0, 0, 1.3, 0, 0, 0, 0, 0, 0, 1.0]
+    broken = np.r_[0, 0, np.inf, np.zeros(NX - 3)]
+    ref = reference_to(ctrl, HOVER[POS])
+    _, with_broken = ctrl.step(ctrl.initial_state(), HOVER, [above, broken], 0.0, ref)
+    _, alone = ctrl.step(ctrl.initial_state(), HOVER, [above], 0.0, ref)
+    assert with_broken.status == STATUS_OK
+    np.testing.assert_allclose(with_broken.u, alone.u)
+    assert with_broken.a_model[2] < -1.0  # the vehicle above still pushes down
+
+
+@pytest.mark.parametrize("bad", ["nan_state", "nan_reference"])
+def test_bad_numbers_never_reach_the_command(bad):
+    ctrl = make()
+    ref = reference_to(ctrl, HOVER[POS])
+    state, good = ctrl.step(ctrl.initial_state(), HOVER, [], 0.0, ref)
+    x, nbs = HOVER.copy(), []
+    if bad == "nan_state":
+        x[2] = np.nan
+    else:
+        ref = ref.copy()
+        ref[3, 0] = np.nan
+    state, out = ctrl.step(state, x, nbs, 0.0025, ref)
+    assert np.all(np.isfinite(out.u))
+    assert out.status in (STATUS_FAILED, STATUS_HOVER)
+    np.testing.assert_allclose(out.u, good.plan.input_at(0.0025))
+    # the failed plan keeps running out; after the horizon the command is hover
+    for k in range(2, 30):
+        state, out = ctrl.step(state, x, nbs, k * 0.05, ref)
+    assert out.status == STATUS_HOVER and np.all(np.isfinite(out.u))
