@@ -1,16 +1,188 @@
-"""Typed plant settings (the ``[plant]`` table of the config). Owned by the plant package."""
+"""Typed plant settings (the ``[plant]`` table of the config). Owned by the plant package.
+
+Every field has a default, so ``PlantSettings()`` is the documented simulated lab. Rates in Hz,
+times in s, lengths in m, noise as standard deviations. Sources of the defaults are in
+docs/models.md ("Plant").
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Literal
 
 from models.schema import bounded
 
 
 @dataclass(frozen=True)
+class RateControllerSettings:
+    """Onboard PID (firmware controller_pid) at ``rate_hz``, gains normalised by inertia.
+
+    Rate loop per body axis: torque = J (kp e + ki integral(e) + kd de/dt), e = rate setpoint -
+    gyro [rad/s], derivative of the error as in the firmware, integral clamped to
+    ``integral_limit_rad``. Attitude loop (yaw always, roll and pitch only when the watchdog
+    levels the vehicle): rate setpoint = kp e + ki integral(e) + kd de/dt on the angle error.
+    Defaults: the firmware's rate gains (250, 500, 2.5 counts per deg/s on roll and pitch;
+    120, 16.7, 0 on yaw) converted with the upgrade kit's 0.18 N per motor, with kd raised
+    from 1.8 to 3.0 to damp the 0.05 s motor lag (10-90 % rise time of a rate step ~30 ms).
+    """
+
+    rate_hz: float = bounded(500.0, ge=50.0, le=2000.0)
+    kp_1_s: tuple[float, ...] = bounded((180.0, 180.0, 15.4), ge=0.0, length=3)
+    ki_1_s2: tuple[float, ...] = bounded((360.0, 360.0, 2.1), ge=0.0, length=3)
+    kd: tuple[float, ...] = bounded((3.0, 3.0, 0.0), ge=0.0, length=3)
+    integral_limit_rad: tuple[float, ...] = bounded((0.58, 0.58, 2.91), ge=0.0, length=3)
+    attitude_kp_1_s: tuple[float, ...] = bounded((6.0, 6.0, 6.0), ge=0.0, length=3)
+    attitude_ki_1_s2: tuple[float, ...] = bounded((3.0, 3.0, 1.0), ge=0.0, length=3)
+    attitude_kd: tuple[float, ...] = bounded((0.0, 0.0, 0.35), ge=0.0, length=3)
+    attitude_integral_limit_rad: tuple[float, ...] = bounded((0.35, 0.35, 6.28), ge=0.0, length=3)
+
+
+@dataclass(frozen=True)
+class FirmwareSettings:
+    """Command semantics of the firmware (FACTS.md sections 5 and 11)."""
+
+    watchdog_level_s: float = bounded(0.5, gt=0.0, doc="no setpoint this long: level")
+    watchdog_off_s: float = bounded(2.0, gt=0.0, doc="no setpoint this long: motors off")
+    max_rate_setpoint_deg_s: float = bounded(2000.0, gt=0.0, doc="larger rates are rejected")
+    tumble_tilt_deg: float = bounded(60.0, gt=0.0, le=180.0)
+    tumble_tilt_s: float = bounded(1.0, ge=0.0)
+    upside_down_s: float = bounded(0.1, ge=0.0)
+    rate_controller: RateControllerSettings = field(default_factory=RateControllerSettings)
+
+
+@dataclass(frozen=True)
+class MotorSettings:
+    """Motors: first-order lag on each rotor's thrust. None keeps the vehicle parameter."""
+
+    time_constant_s: float | None = bounded(None, ge=0.0, le=1.0)
+
+
+@dataclass(frozen=True)
+class BodyDragSettings:
+    """Linear rotor/body drag in the body frame, F = -diag(c) R^T v [N per m/s]."""
+
+    linear_n_per_m_s: tuple[float, ...] = bounded((0.007, 0.007, 0.008), ge=0.0, length=3)
+
+
+@dataclass(frozen=True)
+class DownwashSettings:
+    """Truth downwash: models.downwash physics with one constant set.
+
+    ``scale_with_thrust`` scales the source's jet speed by sqrt(T / (m g)) (momentum theory),
+    so that a vehicle with its motors off blows nothing; at hover it is the published model.
+    """
+
+    enabled: bool = True
+    scale_with_thrust: bool = True
+
+
+@dataclass(frozen=True)
+class TurbulenceSettings:
+    """Ornstein-Uhlenbeck fluctuation of every pair's interaction force (seeded).
+
+    The pair force F becomes F (1 + intensity a) + lateral_intensity |F| (lx, ly, 0) with a,
+    lx, ly unit-variance OU processes of correlation time ``correlation_time_s``.
+    """
+
+    enabled: bool = True
+    intensity: float = bounded(0.25, ge=0.0, le=2.0)
+    lateral_intensity: float = bounded(0.1, ge=0.0, le=2.0)
+    correlation_time_s: float = bounded(0.05, gt=0.0, le=10.0)
+
+
+@dataclass(frozen=True)
+class BelowInteractionSettings:
+    """The intake of a vehicle below sucks air down through the rotors of the one above.
+
+    Potential-flow inflow of an actuator disc of radius ``intake_radius_m`` on its axis,
+    w = v_i (1 - d / sqrt(d^2 + R^2)), v_i = sqrt(T_low / (2 rho A_rotors)); the upper
+    rotors lose thrust dT = T_up w / ``pitch_speed_m_s`` (static propeller thrust falls about
+    linearly with axial inflow) and its body feels the drag of that inflow. The mean force is
+    modulated by the pair turbulence with ``turbulence_intensity`` (extra unsteadiness).
+    """
+
+    enabled: bool = True
+    intake_radius_m: float = bounded(0.046, gt=0.0, le=1.0)
+    pitch_speed_m_s: float = bounded(6.0, gt=0.0)
+    drag_coefficient: float = bounded(1.3, ge=0.0)
+    axial_blend_m: float = bounded(0.02, gt=0.0)
+    range_m: float = bounded(1.0, gt=0.0)
+    turbulence_intensity: float = bounded(1.0, ge=0.0, le=5.0)
+    lateral_turbulence_intensity: float = bounded(0.3, ge=0.0, le=5.0)
+
+
+@dataclass(frozen=True)
+class GroundEffectSettings:
+    """Cheeseman-Bennett ground effect T_ge = T / (1 - (R / 4 h)^2), capped at ``max_gain``.
+
+    h = p_z - floor + ``rotor_height_m`` is the rotor plane's height above the floor.
+    """
+
+    enabled: bool = True
+    rotor_height_m: float = bounded(0.02, gt=0.0, le=0.5)
+    max_gain: float = bounded(1.3, ge=1.0, le=3.0)
+
+
+@dataclass(frozen=True)
+class FloorSettings:
+    """The floor at z = ``height_m``: bodies stop on it, level, and do not slide."""
+
+    enabled: bool = True
+    height_m: float = 0.0
+
+
+@dataclass(frozen=True)
+class EventSettings:
+    """Thresholds of the reported events."""
+
+    collision_distance_m: float = bounded(0.05, gt=0.0, doc="centres closer: collision")
+
+
+@dataclass(frozen=True)
+class MocapSettings:
+    """Motion capture: frame rate, noise (standard deviations), latency and occlusion."""
+
+    rate_hz: float = bounded(120.0, gt=0.0, le=2000.0)
+    position_noise_m: float = bounded(0.0005, ge=0.0)
+    attitude_noise_rad: float = bounded(0.002, ge=0.0)
+    latency_s: float = bounded(0.008, ge=0.0, le=1.0)
+    dropout_probability: float = bounded(0.0, ge=0.0, le=1.0)
+    velocity_cutoff_hz: float = bounded(20.0, gt=0.0, doc="ground-side velocity filter")
+
+
+@dataclass(frozen=True)
+class RadioSettings:
+    """Command link: delay = latency + jitter |n| (n standard normal), FIFO, seeded loss."""
+
+    latency_s: float = bounded(0.004, ge=0.0, le=1.0)
+    jitter_s: float = bounded(0.001, ge=0.0, le=1.0)
+    loss_probability: float = bounded(0.01, ge=0.0, le=1.0)
+
+
+@dataclass(frozen=True)
 class PlantSettings:
-    """Simulated-world settings. Rates in Hz, times in s, noise as standard deviations."""
+    """Simulated-world settings. Rates in Hz, times in s, noise as standard deviations.
+
+    ``aero_rate_hz`` is how often the interaction forces are evaluated (held in between);
+    physics_rate_hz must be a multiple of it and of the firmware's controller rate.
+    ``backend`` "vm" evaluates the compiled step in casadi's virtual machine, "jit" compiles
+    it to C with the system compiler (cached by source hash; about 10x faster stepping, seconds
+    at the first construction of a configuration), "auto" picks "jit" when a compiler exists.
+    """
 
     seed: int = bounded(0, ge=0)
     physics_rate_hz: float = bounded(1000.0, ge=100.0, le=20000.0)
-    downwash_set: str = "truth"
+    aero_rate_hz: float = bounded(500.0, gt=0.0, le=20000.0)
+    downwash_set: Literal["truth", "controller", "hardware"] = "truth"
+    backend: Literal["auto", "vm", "jit"] = "auto"
+    firmware: FirmwareSettings = field(default_factory=FirmwareSettings)
+    motors: MotorSettings = field(default_factory=MotorSettings)
+    body_drag: BodyDragSettings = field(default_factory=BodyDragSettings)
+    downwash: DownwashSettings = field(default_factory=DownwashSettings)
+    turbulence: TurbulenceSettings = field(default_factory=TurbulenceSettings)
+    below: BelowInteractionSettings = field(default_factory=BelowInteractionSettings)
+    ground_effect: GroundEffectSettings = field(default_factory=GroundEffectSettings)
+    floor: FloorSettings = field(default_factory=FloorSettings)
+    events: EventSettings = field(default_factory=EventSettings)
+    mocap: MocapSettings = field(default_factory=MocapSettings)
+    radio: RadioSettings = field(default_factory=RadioSettings)

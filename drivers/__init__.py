@@ -1,0 +1,1 @@
+"""Hardware edges of the ground station: radio links and motion-capture sources."""

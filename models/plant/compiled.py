@@ -1,0 +1,195 @@
+"""The plant's compiled step: casadi functions over all vehicles, called through buffers.
+
+Two functions, built once per plant from its vehicles and settings:
+
+- ``aero(Z, G, n) -> (A, G', nearest)``: the compiled interaction models on every vehicle
+  (with the pair turbulence G, unit-variance OU values per ordered pair, advanced by one aero
+  period with the standard normals n: G' = phi G + sqrt(1 - phi^2) n, phi =
+  exp(-dt_aero / tau)); ``nearest`` the smallest distance between two vehicles;
+- ``physics(Z, U, A, tick) -> (Z', events)``: one physics step of every vehicle: firmware,
+  rotors, RK4, floor; ``events`` the number of vehicles whose event flag is set.
+
+Arrays are float64 numpy arrays bound once to casadi FunctionBuffers, so a call costs a few
+microseconds on top of the arithmetic. The "vm" backend runs casadi's virtual machine; "jit"
+generates C, compiles it with the system compiler into a shared library cached by the hash of
+its source (first use of a configuration takes seconds, later ones load it), and calls that.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from models.plant.firmware import firmware_sym
+from models.plant.interactions import BodySym, CompiledInteraction, team_wrench_sym
+from models.plant.layout import GUST_CHANNELS, A, U, Z
+from models.plant.rigid_body import floor_contact_sym, step_sym
+from models.plant.settings import PlantSettings
+from models.plant.vehicle import VehicleSpec
+from models.rotation import rotation_ca
+
+_FAR_M = 1e9  # nearest-neighbour distance reported for a single vehicle
+
+
+def _fields(flat: ca.SX, layout, i: int) -> dict[str, ca.SX]:
+    base = i * layout.width
+    return {name: flat[base + s.start : base + s.stop] for name, s in layout.slices.items()}
+
+
+def _assemble(values: dict[str, ca.SX], layout) -> ca.SX:
+    return ca.vertcat(*[values[name] for name in layout.slices])
+
+
+def build_aero(
+    vehicles: Sequence[VehicleSpec],
+    models: Sequence[CompiledInteraction],
+    settings: PlantSettings,
+    dt_aero: float,
+) -> ca.Function:
+    """The aero function (module docstring) for these vehicles and compiled models."""
+    n = len(vehicles)
+    z = ca.SX.sym("Z", n * Z.width)
+    g = ca.SX.sym("G", n * n * GUST_CHANNELS)
+    noise = ca.SX.sym("n", n * n * GUST_CHANNELS)
+    cols = [_fields(z, Z, i) for i in range(n)]
+    bodies = [
+        BodySym(
+            c["x"][0:3], c["x"][3:6], rotation_ca(c["x"][6:10]), ca.sum1(c["motor_n"]), v.params
+        )
+        for c, v in zip(cols, vehicles, strict=True)
+    ]
+    turbulence = settings.turbulence.enabled
+    wrenches = team_wrench_sym(models, bodies, g if turbulence else None)
+    out = []
+    for i, (force, torque) in enumerate(wrenches):
+        nearest = ca.DM(_FAR_M)
+        for j in range(n):
+            if j != i:
+                dp = bodies[i].p - bodies[j].p
+                nearest = ca.fmin(nearest, ca.sqrt(ca.dot(dp, dp)))
+        out.append(_assemble({"force": force, "torque": torque, "nearest": nearest}, A))
+    phi = math.exp(-dt_aero / settings.turbulence.correlation_time_s)
+    g_next = phi * g + math.sqrt(1.0 - phi * phi) * noise if turbulence else g
+    nearest = ca.mmin(ca.vertcat(*[o[A.index("nearest")] for o in out]))
+    return ca.Function("plant_aero", [z, g, noise], [ca.vertcat(*out), g_next, nearest])
+
+
+def build_physics(
+    vehicles: Sequence[VehicleSpec], settings: PlantSettings, gravity: float, dt_ctrl: float
+) -> ca.Function:
+    """The physics function (module docstring) for these vehicles."""
+    n = len(vehicles)
+    dt = 1.0 / settings.physics_rate_hz
+    z = ca.SX.sym("Z", n * Z.width)
+    u = ca.SX.sym("U", n * U.width)
+    a = ca.SX.sym("A", n * A.width)
+    tick = ca.SX.sym("tick")
+    out = []
+    for i, spec in enumerate(vehicles):
+        zc, uc, ac = _fields(z, Z, i), _fields(u, U, i), _fields(a, A, i)
+        new = firmware_sym(zc, uc, tick, spec, settings.firmware, dt, dt_ctrl)
+        tau = settings.motors.time_constant_s
+        tau = spec.params.motor_time_constant_s if tau is None else tau
+        x, motors = step_sym(
+            zc["x"],
+            zc["motor_n"],
+            new["motor_cmd"],
+            ac["force"] + uc["force"],
+            ac["torque"] + uc["torque"],
+            spec,
+            tau,
+            settings.body_drag.linear_n_per_m_s,
+            gravity,
+            dt,
+        )
+        contact, impact = ca.DM(0.0), ca.DM(0.0)
+        if settings.floor.enabled:
+            x, contact, impact = floor_contact_sym(x, settings.floor.height_m)
+        changed = (
+            (new["mode"] != zc["mode"])
+            + (contact > zc["contact"])
+            + (new["crashed"] > zc["crashed"])
+        )
+        new.update(x=x, motor_n=motors, contact=contact, impact=impact)
+        new["event"] = ca.fmin(changed, 1.0)
+        out.append(_assemble(new, Z))
+    events = ca.sum1(ca.vertcat(*[o[Z.index("event")] for o in out]))
+    return ca.Function("plant_physics", [z, u, a, tick], [ca.vertcat(*out), events])
+
+
+class BoundFunction:
+    """A casadi Function bound to fixed numpy arrays: ``call()`` evaluates in place."""
+
+    def __init__(
+        self,
+        function: ca.Function,
+        args: Sequence[np.ndarray],
+        results: Sequence[np.ndarray],
+        backend: str = "vm",
+    ) -> None:
+        if backend == "jit":
+            function = compile_function(function)
+        self.function = function
+        self._arrays = [*args, *results]  # the buffers hold raw pointers into these
+        self._buffer, self.call = function.buffer()
+        for k, arr in enumerate(args):
+            self._buffer.set_arg(k, memoryview(_flat(arr, function.nnz_in(k))))
+        for k, arr in enumerate(results):
+            self._buffer.set_res(k, memoryview(_flat(arr, function.nnz_out(k))))
+
+
+def compiler_available() -> bool:
+    """Whether the "jit" backend can work here (a C compiler on PATH)."""
+    return shutil.which(_compiler()) is not None
+
+
+def resolve_backend(backend: str) -> str:
+    """ "auto" -> "jit" when a C compiler is available, else "vm"."""
+    if backend == "auto":
+        return "jit" if compiler_available() else "vm"
+    return backend
+
+
+def default_cache_dir() -> Path:
+    """Where compiled plant libraries are kept (``$XDG_CACHE_HOME`` or ~/.cache)."""
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "tight-formation-groundstation" / "plant"
+
+
+def compile_function(function: ca.Function, cache_dir: Path | None = None) -> ca.Function:
+    """The same function generated to C, compiled once per source hash, loaded back."""
+    cache_dir = Path(cache_dir or default_cache_dir())
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    name = function.name()
+    with tempfile.TemporaryDirectory(dir=cache_dir) as tmp:
+        generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        generator.add(function)
+        generator.generate(tmp + os.sep)
+        source = Path(tmp) / f"{name}.c"
+        digest = hashlib.sha256(source.read_bytes()).hexdigest()[:20]
+        library = cache_dir / f"{name}_{digest}.so"
+        if not library.exists():
+            built = Path(tmp) / library.name
+            cmd = [_compiler(), "-O1", "-shared", "-fPIC", str(source), "-o", str(built), "-lm"]
+            subprocess.run(cmd, check=True, capture_output=True)
+            os.replace(built, library)
+    return ca.external(name, str(library))
+
+
+def _compiler() -> str:
+    return os.environ.get("CC", "gcc")
+
+
+def _flat(arr: np.ndarray, size: int) -> np.ndarray:
+    if arr.dtype != np.float64 or not arr.flags.c_contiguous or arr.size != size:
+        raise ValueError(f"buffer must be a contiguous float64 array of {size} values")
+    return arr.reshape(-1)

@@ -1,0 +1,360 @@
+"""The simulated world: N Crazyflies, their firmware, and the aerodynamics between them.
+
+Pure: ``Plant.step(state, setpoints, t_end) -> (state, events)`` takes an explicit
+:class:`PlantState` and returns a new one; no clocks, the same state and inputs give the same
+result bit for bit (the random generator's state travels in the PlantState).
+
+Time advances on the physics grid t = k / physics_rate_hz. Setpoints given to ``step`` arrive
+at the state's time (the shell applies radio latency by stepping to the delivery time first);
+the onboard controller runs every physics_rate / rate_controller.rate_hz steps, the
+interaction forces are evaluated every physics_rate / aero_rate_hz steps and held.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from drivers.radio.setpoint import COUNTS_FULL_SCALE, Setpoint
+from models import params as default_params
+from models.params import Environment
+from models.plant.compiled import BoundFunction, build_aero, build_physics, resolve_backend
+from models.plant.events import PlantEvent
+from models.plant.firmware import receive_setpoint
+from models.plant.interactions import (
+    BelowInteraction,
+    CompiledInteraction,
+    GroundEffect,
+    InteractionModel,
+    TruthDownwash,
+)
+from models.plant.layout import GUST_CHANNELS, MODE_LEVEL, MODE_OFF, MODE_RATE, A, U, Z
+from models.plant.settings import PlantSettings
+from models.plant.vehicle import VehicleSpec
+from models.rotation import quat_from_yaw_np, rotation_np
+from models.state import POS, QUAT, VEL
+
+_U_FRESH = U.index("fresh")
+_U_PACKET = slice(U["fresh"].start, U["zero"].stop)  # fresh, rates (3), ratio, zero in order
+_BOOT_AGE_S = 1e6  # "no setpoint ever": the watchdog has long expired at boot
+_MODE_NAMES = {MODE_OFF: "off", MODE_RATE: "rate", MODE_LEVEL: "level"}
+
+
+@dataclass(frozen=True)
+class PlantState:
+    """Everything that evolves. Arrays are read-only; ``step`` returns fresh ones.
+
+    ``z`` (N, layout.Z.width): rigid body, rotors, firmware; ``u`` (N, layout.U.width): the
+    pending setpoint and the held user wrench; ``aero`` (N, layout.A.width): the held
+    compiled wrench; ``gusts`` (N*N*3): pair turbulence; ``rng`` the generator's state.
+    """
+
+    step: int
+    t_s: float
+    z: np.ndarray
+    u: np.ndarray
+    aero: np.ndarray
+    gusts: np.ndarray
+    rng: dict
+    collisions: frozenset[tuple[int, int]]
+
+
+class Plant:
+    """N simulated vehicles. ``interactions`` replaces the built-in models when given.
+
+    interactions=None uses the built-ins the settings enable (truth downwash, the
+    below-interaction, ground effect). Otherwise each element is a CompiledInteraction (fused
+    into the compiled step) or any InteractionModel (numpy, called at aero_rate_hz).
+    """
+
+    def __init__(
+        self,
+        settings: PlantSettings,
+        vehicles: Sequence[VehicleSpec],
+        interactions: Sequence[InteractionModel] | None = None,
+        environment: Environment | None = None,
+    ) -> None:
+        names = [v.name for v in vehicles]
+        if not names:
+            raise ValueError("the plant needs at least one vehicle")
+        if len(set(names)) != len(names):
+            raise ValueError(f"vehicle names must be unique, got {names}")
+        self.settings = settings
+        self.vehicles = tuple(vehicles)
+        self.names = tuple(names)
+        self.index = {name: i for i, name in enumerate(names)}
+        self.environment = environment or default_params.environment()
+        self.dt = 1.0 / settings.physics_rate_hz
+        self.ctrl_every = _ratio(
+            settings.physics_rate_hz, settings.firmware.rate_controller.rate_hz
+        )
+        self.aero_every = _ratio(settings.physics_rate_hz, settings.aero_rate_hz)
+        for v in vehicles:
+            if settings.floor.enabled and v.initial_position_m[2] < settings.floor.height_m:
+                raise ValueError(f"{v.name}: initial position is below the floor")
+        models = self.default_interactions() if interactions is None else list(interactions)
+        for m in models:
+            if not isinstance(m, InteractionModel):
+                raise TypeError(f"{m!r} has no wrench(positions, velocities, ...) method")
+        self.compiled_models = [m for m in models if isinstance(m, CompiledInteraction)]
+        self.user_models = [m for m in models if not isinstance(m, CompiledInteraction)]
+        self._bind()
+
+    def default_interactions(self) -> list[CompiledInteraction]:
+        """The built-in truth models that the settings enable."""
+        s, env = self.settings, self.environment
+        params = [v.params for v in self.vehicles]
+        turb = s.turbulence
+        models: list[CompiledInteraction] = []
+        if s.downwash.enabled:
+            models.append(
+                TruthDownwash(
+                    params,
+                    default_params.downwash(s.downwash_set),
+                    env,
+                    s.downwash.scale_with_thrust,
+                    (turb.intensity, turb.lateral_intensity),
+                )
+            )
+        if s.below.enabled:
+            gust = (s.below.turbulence_intensity, s.below.lateral_turbulence_intensity)
+            models.append(BelowInteraction(params, s.below, env, gust))
+        if s.ground_effect.enabled:
+            models.append(GroundEffect(params, s.ground_effect, s.floor.height_m))
+        return models
+
+    def _bind(self) -> None:
+        n, s = len(self.vehicles), self.settings
+        self._z = np.zeros((n, Z.width))
+        self._z_next = np.zeros((n, Z.width))
+        self._u = np.zeros((n, U.width))
+        self._a = np.zeros((n, A.width))
+        self._g = np.zeros(n * n * GUST_CHANNELS)
+        self._g_next = np.zeros(n * n * GUST_CHANNELS)
+        self._noise = np.zeros(n * n * GUST_CHANNELS)
+        self._rng = np.random.Generator(np.random.PCG64(0))
+        self._tick, self._flagged, self._nearest = np.zeros(1), np.zeros(1), np.zeros(1)
+        dt_ctrl = self.ctrl_every * self.dt
+        physics = build_physics(self.vehicles, s, self.environment.gravity_m_s2, dt_ctrl)
+        aero = build_aero(self.vehicles, self.compiled_models, s, self.aero_every * self.dt)
+        backend = resolve_backend(s.backend)
+        self._physics = BoundFunction(
+            physics, [self._z, self._u, self._a, self._tick], [self._z_next, self._flagged], backend
+        )
+        self._aero = BoundFunction(
+            aero, [self._z, self._g, self._noise], [self._a, self._g_next, self._nearest], backend
+        )
+
+    # --- state ------------------------------------------------------------------------------
+
+    def initial_state(self, airborne: bool = False) -> PlantState:
+        """Vehicles at their initial positions, at rest, motors off and thrust locked.
+
+        ``airborne`` starts them instead hovering in rate mode (rotors at hover thrust, thrust
+        unlocked, a hover setpoint just received), e.g. for tests that start in flight.
+        """
+        n = len(self.vehicles)
+        z = np.zeros((n, Z.width))
+        gravity = self.environment.gravity_m_s2
+        for i, v in enumerate(self.vehicles):
+            z[i, Z["x"]][POS] = v.initial_position_m
+            z[i, Z["x"]][QUAT] = quat_from_yaw_np(v.initial_yaw_rad)
+            z[i, Z.index("yaw_des")] = v.initial_yaw_rad
+            if airborne:
+                hover = v.params.mass_kg * gravity / 4.0
+                z[i, Z["motor_n"]] = hover
+                z[i, Z["motor_cmd"]] = hover
+                counts = v.calibration.counts(v.params.mass_kg * gravity)
+                z[i, Z.index("sp_ratio")] = counts / COUNTS_FULL_SCALE
+                z[i, Z.index("mode")] = MODE_RATE
+            else:
+                z[i, Z.index("age")] = _BOOT_AGE_S
+                z[i, Z.index("locked")] = 1.0
+                z[i, Z.index("mode")] = MODE_OFF
+                on_floor = v.initial_position_m[2] <= self.settings.floor.height_m + 1e-9
+                z[i, Z.index("contact")] = float(self.settings.floor.enabled and on_floor)
+        rng = np.random.Generator(np.random.PCG64(self.settings.seed))
+        return PlantState(
+            step=0,
+            t_s=0.0,
+            z=_frozen(z),
+            u=_frozen(np.zeros((n, U.width))),
+            aero=_frozen(np.zeros((n, A.width))),
+            gusts=_frozen(np.zeros(n * n * GUST_CHANNELS)),
+            rng=rng.bit_generator.state,
+            collisions=frozenset(),
+        )
+
+    def true_states(self, state: PlantState) -> np.ndarray:
+        """(N, 13) true states [p, v, q xyzw, w] in vehicle order (a copy)."""
+        return np.array(state.z[:, Z["x"]])
+
+    def true_state(self, state: PlantState, vehicle: str) -> np.ndarray:
+        """The (13,) true state of one vehicle (a copy)."""
+        return np.array(state.z[self.index[vehicle], Z["x"]])
+
+    def rotor_thrusts(self, state: PlantState) -> np.ndarray:
+        """(N, 4) rotor thrusts [N], M1..M4."""
+        return np.array(state.z[:, Z["motor_n"]])
+
+    def rotor_commands(self, state: PlantState) -> np.ndarray:
+        """(N, 4) rotor thrusts [N] the firmware's mixer last commanded (after saturation)."""
+        return np.array(state.z[:, Z["motor_cmd"]])
+
+    def firmware_mode(self, state: PlantState, vehicle: str) -> str:
+        """ "off", "rate" or "level" as the vehicle's firmware last decided."""
+        return _MODE_NAMES[float(state.z[self.index[vehicle], Z.index("mode")])]
+
+    def interaction_wrench(self, state: PlantState) -> tuple[np.ndarray, np.ndarray]:
+        """The held interaction force and torque (N, 3) [N, N m], world frame, all models."""
+        force = state.aero[:, A["force"]] + state.u[:, U["force"]]
+        return force, state.aero[:, A["torque"]] + state.u[:, U["torque"]]
+
+    # --- stepping ---------------------------------------------------------------------------
+
+    def step(
+        self, state: PlantState, setpoints: Mapping[str, Setpoint], t_end: float
+    ) -> tuple[PlantState, list[PlantEvent]]:
+        """Deliver ``setpoints`` (vehicle -> Setpoint) at state.t_s, then advance to t_end.
+
+        t_end is rounded down to the physics grid; t_end < state.t_s is an error.
+        """
+        steps = math.floor((t_end - state.t_s) / self.dt + 1e-6)
+        if steps < 0:
+            raise ValueError(f"t_end {t_end} is before the state's time {state.t_s}")
+        self._z[:] = state.z
+        self._u[:] = state.u
+        self._a[:] = state.aero
+        self._g[:] = state.gusts
+        events: list[PlantEvent] = []
+        self._deliver(setpoints, state.t_s, events)
+        rng = self._rng
+        rng.bit_generator.state = state.rng
+        collisions = state.collisions
+        u_fresh, tick, flagged = self._u[:, _U_FRESH], self._tick, self._flagged
+        for k in range(steps):
+            index = state.step + k
+            if index % self.aero_every == 0:
+                collisions = self._aero_tick(rng, index * self.dt, collisions, events)
+            tick[0] = 1.0 if index % self.ctrl_every == 0 else 0.0
+            self._physics.call()
+            if flagged[0]:
+                self._report((index + 1) * self.dt, events)
+            self._z[:] = self._z_next
+            if k == 0:
+                u_fresh[:] = 0.0
+        step = state.step + steps
+        new = PlantState(
+            step=step,
+            t_s=step * self.dt,
+            z=_frozen(self._z.copy()),
+            u=_frozen(self._u.copy()),
+            aero=_frozen(self._a.copy()),
+            gusts=_frozen(self._g.copy()),
+            rng=rng.bit_generator.state,
+            collisions=collisions,
+        )
+        return new, events
+
+    def _deliver(self, setpoints: Mapping[str, Setpoint], t_s: float, events: list) -> None:
+        for name, sp in setpoints.items():
+            i = self.index.get(name)
+            if i is None:
+                raise KeyError(f"no vehicle named {name!r} in the plant")
+            got = receive_setpoint(sp, self.settings.firmware)
+            if isinstance(got, str):
+                kind = "nan_command" if got.startswith("non-finite") else "bad_command"
+                events.append(PlantEvent(t_s, name, kind, f"rejected: {got}"))
+                continue
+            p, q, r = got.rates_rad_s
+            self._u[i, _U_PACKET] = (1.0, p, q, r, got.thrust_ratio, float(got.zero_thrust))
+
+    def _aero_tick(self, rng, t_s: float, collisions, events: list):
+        if self.settings.turbulence.enabled:
+            self._noise[:] = rng.standard_normal(self._noise.size)
+        self._aero.call()
+        self._g[:] = self._g_next
+        if self.user_models:
+            self._user_wrench(t_s, events)
+        if self._nearest[0] < self.settings.events.collision_distance_m:
+            return self._collisions(t_s, collisions, events)
+        return frozenset()
+
+    def _user_wrench(self, t_s: float, events: list) -> None:
+        z = self._z
+        x = z[:, Z["x"]]
+        args = (x[:, POS], x[:, VEL], rotation_np(x[:, QUAT]), z[:, Z["motor_n"]].sum(axis=1))
+        n = len(self.vehicles)
+        force, torque = np.zeros((n, 3)), np.zeros((n, 3))
+        for model in self.user_models:
+            f, t = model.wrench(*(np.array(a) for a in args), t_s)
+            f, t = np.asarray(f, dtype=float), np.asarray(t, dtype=float)
+            if (
+                f.shape != (n, 3)
+                or t.shape != (n, 3)
+                or not (np.isfinite(f).all() and np.isfinite(t).all())
+            ):
+                detail = (
+                    f"{type(model).__name__} returned shapes {f.shape}, {t.shape} "
+                    "or non-finite values; ignored"
+                )
+                events.append(PlantEvent(t_s, "", "bad_interaction", detail))
+                continue
+            force += f
+            torque += t
+        self._u[:, U["force"]] = force
+        self._u[:, U["torque"]] = torque
+
+    def _collisions(self, t_s: float, previous, events: list):
+        p = self._z[:, Z["x"]][:, POS]
+        limit = self.settings.events.collision_distance_m
+        dist = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1)
+        pairs = frozenset((i, j) for i, j in zip(*np.nonzero(dist < limit), strict=True) if i < j)
+        for i, j in sorted(pairs - previous):
+            detail = f"{self.names[i]} and {self.names[j]} {dist[i, j]:.3f} m apart"
+            events.append(PlantEvent(t_s, self.names[i], "collision", detail))
+        return pairs
+
+    def _report(self, t_s: float, events: list) -> None:
+        old, new = self._z, self._z_next
+        mode, contact, crashed = Z.index("mode"), Z.index("contact"), Z.index("crashed")
+        for i in np.nonzero(new[:, Z.index("event")])[0]:
+            name = self.names[i]
+            if new[i, contact] > old[i, contact]:
+                speed = new[i, Z.index("impact")]
+                events.append(
+                    PlantEvent(t_s, name, "below_floor", f"stopped by the floor at {speed:.3f} m/s")
+                )
+            if new[i, crashed] > old[i, crashed]:
+                events.append(PlantEvent(t_s, name, "tumble", "tumble check: motors cut"))
+            before, after = old[i, mode], new[i, mode]
+            if after != before and new[i, crashed] == 0:
+                kind = _mode_event(before, after, new[i, Z.index("age")], self.settings)
+                if kind:
+                    age = new[i, Z.index("age")]
+                    events.append(PlantEvent(t_s, name, kind, f"last setpoint {age:.3f} s ago"))
+
+
+def _mode_event(before: float, after: float, age: float, settings: PlantSettings) -> str:
+    if after == MODE_LEVEL:
+        return "watchdog_level"
+    if after == MODE_OFF and age > settings.firmware.watchdog_off_s:
+        return "watchdog_off"
+    if before == MODE_LEVEL and after == MODE_RATE:
+        return "watchdog_cleared"
+    return ""
+
+
+def _ratio(fast_hz: float, slow_hz: float) -> int:
+    ratio = round(fast_hz / slow_hz)
+    if ratio < 1 or abs(ratio * slow_hz - fast_hz) > 1e-6 * fast_hz:
+        raise ValueError(f"{slow_hz} Hz does not divide the physics rate {fast_hz} Hz")
+    return ratio
+
+
+def _frozen(arr: np.ndarray) -> np.ndarray:
+    arr.setflags(write=False)
+    return arr
