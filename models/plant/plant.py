@@ -68,6 +68,9 @@ class Plant:
     interactions=None uses the built-ins the settings enable (truth downwash, the
     below-interaction, ground effect). Otherwise each element is a CompiledInteraction (fused
     into the compiled step) or any InteractionModel (numpy, called at aero_rate_hz).
+
+    ``aero_function`` and ``physics_function`` are the casadi functions of models.plant.compiled
+    (for inspection and tests; ``step`` calls them through bound buffers).
     """
 
     def __init__(
@@ -140,6 +143,7 @@ class Plant:
         dt_ctrl = self.ctrl_every * self.dt
         physics = build_physics(self.vehicles, s, self.environment.gravity_m_s2, dt_ctrl)
         aero = build_aero(self.vehicles, self.compiled_models, s, self.aero_every * self.dt)
+        self.aero_function, self.physics_function = aero, physics
         backend = resolve_backend(s.backend)
         self._physics = BoundFunction(
             physics, [self._z, self._u, self._a, self._tick], [self._z_next, self._flagged], backend

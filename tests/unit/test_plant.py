@@ -8,6 +8,7 @@ import pytest
 
 from drivers.radio.setpoint import Setpoint, ThrustCalibration, encode_setpoint
 from models import params
+from models.plant.compiled import compiler_available
 from models.plant.plant import Plant
 from models.plant.settings import PlantSettings
 from models.plant.vehicle import VehicleSpec
@@ -239,3 +240,17 @@ def test_step_is_pure_the_input_state_is_untouched(single):
     assert np.array_equal(again.z, first.z)
     with pytest.raises(ValueError):
         single.step(again, {}, 0.01)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not compiler_available(), reason="no C compiler for the jit backend")
+def test_the_compiled_c_backend_matches_the_virtual_machine(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    positions = [(0.0, 0.0, 1.2), (0.03, 0.0, 1.0)]
+    traces = []
+    for backend in ("vm", "jit"):
+        plant = make_plant(positions, PlantSettings(backend=backend, seed=4))
+        _, events, trace = fly(plant, plant.initial_state(airborne=True), hover((0.2, 0, 0)), 0.3)
+        traces.append(trace)
+    np.testing.assert_allclose(traces[0], traces[1], rtol=1e-9, atol=1e-12)
+    assert list(tmp_path.rglob("*.so"))  # the library landed in the cache
