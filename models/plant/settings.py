@@ -143,8 +143,8 @@ class MocapSettings:
     """Motion capture: frame rate, noise (standard deviations), latency and occlusion."""
 
     rate_hz: float = bounded(120.0, gt=0.0, le=2000.0)
-    position_noise_m: float = bounded(0.0005, ge=0.0)
-    attitude_noise_rad: float = bounded(0.002, ge=0.0)
+    position_noise_m: float = bounded(0.0002, ge=0.0)
+    attitude_noise_rad: float = bounded(0.001, ge=0.0)
     latency_s: float = bounded(0.008, ge=0.0, le=1.0)
     dropout_probability: float = bounded(0.0, ge=0.0, le=1.0)
     velocity_cutoff_hz: float = bounded(20.0, gt=0.0, doc="ground-side velocity filter")

@@ -1,0 +1,151 @@
+"""Motion capture as the ground station sees it, and its velocity estimate (pure models).
+
+:class:`MocapSensor` takes frames at ``rate_hz`` (frame k at t = k / rate_hz) of every body:
+position with Gaussian noise (m, per axis), attitude with a Gaussian rotation-vector error
+(rad, per axis, body frame), each body missing from a frame with the dropout (occlusion)
+probability, like libmotioncapture's ``rigidBodies``. A frame becomes available to the ground
+station ``latency_s`` after its measurement time. Velocity is not measured: the ground station
+differentiates positions, which :class:`VelocityEstimator` models.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from models.plant.settings import MocapSettings
+from models.rotation import quat_from_rotvec_np, quat_multiply_np
+from models.state import POS, QUAT
+
+
+@dataclass(frozen=True)
+class MocapBody:
+    """One rigid body of a frame: world position [m], attitude xyzw (body to world)."""
+
+    name: str
+    position_m: tuple[float, float, float]
+    quaternion_xyzw: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class MocapFrame:
+    """Frame ``seq`` measured at ``t_s``, available to the ground station at ``available_s``.
+
+    ``bodies`` holds the visible bodies only (an occluded body is missing).
+    """
+
+    seq: int
+    t_s: float
+    available_s: float
+    bodies: tuple[MocapBody, ...]
+
+    def body(self, name: str) -> MocapBody | None:
+        """The body called ``name``, or None when it was occluded."""
+        return next((b for b in self.bodies if b.name == name), None)
+
+
+@dataclass(frozen=True)
+class MocapState:
+    """The next frame number, frames measured but not yet available, the generator state."""
+
+    next_seq: int
+    pending: tuple[MocapFrame, ...]
+    rng: dict
+
+
+class MocapSensor:
+    """Frames of the bodies ``names`` (in the order of the true-state rows given to capture)."""
+
+    def __init__(self, settings: MocapSettings, names: Sequence[str], seed: int = 0) -> None:
+        self.settings = settings
+        self.names = tuple(names)
+        self.seed = seed
+        self._rng = np.random.Generator(np.random.PCG64(0))
+
+    def initial_state(self) -> MocapState:
+        rng = np.random.Generator(np.random.PCG64([self.seed, 0x6D6F636170]))
+        return MocapState(next_seq=0, pending=(), rng=rng.bit_generator.state)
+
+    def next_capture_s(self, state: MocapState) -> float:
+        """Measurement time of the next frame [s]."""
+        return state.next_seq / self.settings.rate_hz
+
+    def capture(self, state: MocapState, t_s: float, true_states: np.ndarray) -> MocapState:
+        """Measure every frame due by t_s from ``true_states`` (N, 13), the truth at t_s.
+
+        Step the plant to :meth:`next_capture_s` before calling, so the truth is the state at
+        the frame's time (to within a physics step).
+        """
+        rate, s = self.settings.rate_hz, self.settings
+        truth = np.asarray(true_states, dtype=float)
+        if truth.shape != (len(self.names), 13):
+            raise ValueError(f"true_states must be ({len(self.names)}, 13), got {truth.shape}")
+        rng = self._rng  # scratch generator: its state comes from, and goes back to, state
+        rng.bit_generator.state = state.rng
+        frames, seq = list(state.pending), state.next_seq
+        while seq / rate <= t_s + 1e-9:
+            n = len(self.names)
+            pos = truth[:, POS] + s.position_noise_m * rng.standard_normal((n, 3))
+            error = quat_from_rotvec_np(s.attitude_noise_rad * rng.standard_normal((n, 3)))
+            quat = quat_multiply_np(truth[:, QUAT], error)
+            seen = rng.random(n) >= s.dropout_probability
+            bodies = tuple(
+                MocapBody(name, tuple(pos[i].tolist()), tuple(quat[i].tolist()))
+                for i, name in enumerate(self.names)
+                if seen[i]
+            )
+            t_frame = seq / rate
+            frames.append(MocapFrame(seq, t_frame, t_frame + s.latency_s, bodies))
+            seq += 1
+        return MocapState(next_seq=seq, pending=tuple(frames), rng=rng.bit_generator.state)
+
+    def due(self, state: MocapState, t_now: float) -> tuple[MocapState, list[MocapFrame]]:
+        """Frames available by ``t_now`` (oldest first), removed from the pending ones."""
+        ready = [f for f in state.pending if f.available_s <= t_now + 1e-12]
+        if not ready:
+            return state, []
+        rest = tuple(f for f in state.pending if f.available_s > t_now + 1e-12)
+        return replace(state, pending=rest), ready
+
+
+@dataclass(frozen=True)
+class VelocityEstimate:
+    """Filtered velocity [m/s] (world) of one body from its last position [m] at t_s [s]."""
+
+    t_s: float
+    position_m: tuple[float, float, float]
+    velocity_m_s: tuple[float, float, float]
+
+
+class VelocityEstimator:
+    """Backward differences of mocap positions through a first-order low-pass filter.
+
+    v_k = v_{k-1} + a (dp / dt - v_{k-1}), a = dt / (dt + 1 / (2 pi cutoff_hz)); dt is the time
+    between the frames actually received, so dropouts lengthen it. The first frame, and the
+    first after a gap longer than ``max_gap_s``, give zero velocity.
+    """
+
+    def __init__(self, cutoff_hz: float, max_gap_s: float = 0.5) -> None:
+        if not cutoff_hz > 0.0:
+            raise ValueError("cutoff_hz must be positive")
+        self.tau_s = 1.0 / (2.0 * math.pi * cutoff_hz)
+        self.max_gap_s = max_gap_s
+
+    def update(
+        self, previous: VelocityEstimate | None, t_s: float, position_m: Sequence[float]
+    ) -> VelocityEstimate:
+        position = tuple(float(c) for c in position_m)
+        if previous is None or t_s - previous.t_s > self.max_gap_s:
+            return VelocityEstimate(t_s, position, (0.0, 0.0, 0.0))
+        dt = t_s - previous.t_s
+        if dt <= 0.0:
+            return previous
+        a = dt / (dt + self.tau_s)
+        velocity = tuple(
+            v + a * ((p - p0) / dt - v)
+            for p, p0, v in zip(position, previous.position_m, previous.velocity_m_s, strict=True)
+        )
+        return VelocityEstimate(t_s, position, velocity)
