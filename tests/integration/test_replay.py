@@ -1,0 +1,112 @@
+"""Replay: a synthetic flight log (written with models.flightlog) becomes a recording with
+the live layout; the CLI reports it."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from groundstation.viz import SceneSpec, paths
+from groundstation.viz.readback import read_recording
+from groundstation.viz.replay import replay_to_rrd
+from models.flightlog import FlightLogWriter, flight_meta
+from tools import replay as replay_cli
+
+VEHICLES = ("cf1", "cf2", "cf3")
+DURATION_S, STATE_HZ, COMMAND_HZ = 2.0, 100.0, 50.0
+
+
+def _write_log(directory: Path) -> Path:
+    """A 2 s flight: plant truth and mocap states, commands, references, timing, events."""
+    meta = flight_meta(
+        "synthetic-1",
+        {v: {"mass_kg": 0.034, "radio": f"mock://{v}"} for v in VEHICLES},
+        formation={"name": "I-stack"},
+        separation_m=[0.1, 0.12],
+        geofence_m=[[-1.0, -1.0, -0.1], [3.0, 1.0, 2.0]],
+    )
+    with (
+        FlightLogWriter(directory, "sim", meta=meta) as sim,
+        FlightLogWriter(directory, "radio_a") as radio,
+    ):
+        sim.append_event(0.0, "launcher", "takeoff")
+        for k in range(int(DURATION_S * STATE_HZ)):
+            t = k / STATE_HZ
+            for i, v in enumerate(VEHICLES):
+                p = (0.4 * t, 0.0, 1.2 - 0.2 * i + 0.01 * math.sin(t))
+                q = (0.0, 0.0, 0.0, 1.0)
+                sim.append_state(t, v, p, (0.4, 0, 0), q, (0, 0, 0), source="plant")
+                sim.append_state(t, v, p, (0.4, 0, 0), q, (0, 0, 0), source="mocap")
+        for k in range(int(DURATION_S * COMMAND_HZ)):
+            t = k / COMMAND_HZ
+            for i, v in enumerate(VEHICLES):
+                status = "hover" if (v == "cf3" and 40 <= k < 45) else "ok"
+                radio.append_command(t, v, 0.33 + 0.001 * k, (0, 0, 0), status, state_t_s=t)
+                radio.append_reference(t, v, (0.4 * t, 0.0, 1.2 - 0.2 * i), (0.4, 0, 0))
+                latency = math.nan if k == 0 else 1.5
+                radio.append_timing(t, v, 1.0 + i, 20.0, k // 50, latency, "ok")
+        sim.append_event(1.0, "supervisor", "warn", vehicle="cf2", detail="close to cf1")
+    return directory
+
+
+@pytest.fixture(scope="module")
+def flight_log(tmp_path_factory) -> Path:
+    return _write_log(tmp_path_factory.mktemp("replay") / "flight")
+
+
+def test_replay_produces_a_recording_with_the_live_layout(flight_log, tmp_path):
+    out = replay_to_rrd(flight_log, tmp_path / "replay.rrd")
+    assert out == tmp_path / "replay.rrd" and out.stat().st_size > 10_000
+    rec = read_recording(out)
+    assert rec.recording_id == "replay-synthetic-1" and rec.has_blueprint
+    n_states, n_commands = int(DURATION_S * STATE_HZ), int(DURATION_S * COMMAND_HZ)
+    for v in VEHICLES:
+        assert rec.rows[paths.vehicle(v)] == n_states  # one source only (mocap), not both
+        assert rec.rows[paths.body(v)] == n_states
+        assert rec.rows[paths.reference(v)] == n_commands
+        assert rec.rows[paths.THRUST.path(v)] == n_commands
+        assert rec.rows[paths.SOLVE.path(v)] == n_commands
+        assert rec.rows[paths.LATENCY.path(v)] == n_commands - 1  # the NaN is left out
+        assert paths.separation(v) in rec.entity_paths
+    assert paths.GEOFENCE in rec.entity_paths  # from meta.json
+    # take-off, the supervisor's warning, cf3 going to hover and back to ok
+    assert rec.rows[paths.EVENTS] == 4
+
+
+def test_replayed_series_hold_the_logged_values(flight_log, tmp_path):
+    rec = read_recording(replay_to_rrd(flight_log, tmp_path / "r.rrd"))
+    t, thrust = rec.scalars(paths.THRUST.path("cf2"))
+    np.testing.assert_allclose(thrust[:, 0], 0.33 + 0.001 * np.arange(t.size))
+    np.testing.assert_allclose(t, np.arange(t.size) / COMMAND_HZ)
+    t, err = rec.scalars(paths.Z_ERROR.path("cf1"))
+    assert t[0] == 0.0 and t[-1] <= (DURATION_S * COMMAND_HZ - 1) / COMMAND_HZ + 1e-9  # ns
+    np.testing.assert_allclose(err[:, 0], 0.01 * np.sin(t), atol=1e-12)
+
+
+def test_replay_uses_a_given_scene_and_source(flight_log, tmp_path):
+    scene = SceneSpec(("cf1",))
+    rec = read_recording(
+        replay_to_rrd(
+            flight_log, tmp_path / "one.rrd", scene=scene, source="plant", recording_id="mine"
+        )
+    )
+    assert rec.recording_id == "mine"
+    assert paths.vehicle("cf1") in rec.entity_paths
+    assert paths.vehicle("cf2") not in rec.entity_paths
+
+
+def test_cli_writes_the_recording_and_ends_with_json(flight_log, tmp_path, capsys):
+    out = tmp_path / "cli.rrd"
+    assert replay_cli.main([str(flight_log), "--out", str(out), "--json"]) == 0
+    figures = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert figures["recording"] == str(out) and out.exists()
+    assert figures["entities"] > 40 and figures["rows"] > 0
+
+
+def test_cli_reports_a_missing_log(tmp_path, capsys):
+    assert replay_cli.main([str(tmp_path / "nope")]) == 2
+    assert "not a flight directory" in capsys.readouterr().err
