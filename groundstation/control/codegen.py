@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -22,7 +23,7 @@ import casadi as ca
 
 log = logging.getLogger(__name__)
 
-DEFAULT_FLAGS = ("-O1",)
+DEFAULT_FLAGS = ("-O3", "-march=native")
 
 
 def cache_dir() -> Path:
@@ -40,11 +41,23 @@ def compiled(fn: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS) -> ca.Func
         gen.add(fn)
         gen.generate(tmp + os.sep)
         source = Path(tmp) / f"{name}.c"
-        digest = hashlib.sha256(source.read_bytes() + repr(flags).encode()).hexdigest()[:20]
+        key = source.read_bytes() + repr((flags, _machine())).encode()
+        digest = hashlib.sha256(key).hexdigest()[:20]
         library = cache_dir() / f"{name}_{digest}.so"
         if not library.exists() and not _compile(source, library, flags):
             return fn
     return ca.external(name, str(library))
+
+
+def _machine() -> str:
+    """What -march=native depends on: the CPU model (a cache may be shared between hosts)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return platform.machine() + line
+    except OSError:
+        pass
+    return platform.machine() + platform.processor()
 
 
 def _compile(source: Path, library: Path, flags: tuple[str, ...]) -> bool:

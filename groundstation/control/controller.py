@@ -81,11 +81,7 @@ class VehicleController:
         self.builder = OcpBuilder(settings, model)
         functions = self.builder.build()
         if compile_code:
-            functions = dataclasses.replace(
-                functions,
-                qp_data=compiled(functions.qp_data),
-                interaction=compiled(functions.interaction),
-            )
+            functions = dataclasses.replace(functions, qp_data=compiled(functions.qp_data))
         self.mpc = Mpc(self.builder, functions, clock=clock)
         self.layout = self.builder.layout
         self.l1 = None
@@ -117,33 +113,31 @@ class VehicleController:
         """One control step at t_s. ``reference`` is (N+1, 6) [p, v] at t_s + k step_s."""
         own = np.asarray(own, dtype=float)
         rows = self.neighbour_rows(own, neighbours)
-        zero = np.zeros(3)
-        probe = self.layout.pack(reference, yaw_rad, np.zeros(4), zero, rows)
-        a_model = np.asarray(self.mpc.fn.interaction(own, probe)).ravel()
-
         l1_state, last_l1 = state.l1, state.last_l1_t_s
-        measured = bool(np.all(np.isfinite(own)))
-        if self.l1 is not None and measured and t_s - last_l1 >= self.l1.period - 1e-9:
-            body_z = np.array(body_z_components(tuple(own[QUAT])))
-            l1_state = self.l1.step(l1_state, own[VEL], body_z, float(state.last_u[0]), a_model)
-            last_l1 = t_s
-        a_sigma = l1_state.disturbance_estimate if l1_state is not None else zero
+        adapting = (
+            self.l1 is not None
+            and bool(np.all(np.isfinite(own)))
+            and t_s - last_l1 >= self.l1.period - 1e-9
+        )
+        if adapting:
+            l1_state = self.l1.adapt(l1_state, own[VEL])
+        a_sigma = l1_state.disturbance_estimate if l1_state is not None else np.zeros(3)
 
-        params = self.layout.pack(reference, yaw_rad, self._u_ref(a_model + a_sigma), a_sigma, rows)
+        params = self.layout.pack(reference, yaw_rad, a_sigma, rows)
         result = self.mpc.solve(state.plan, own, params, t_s, deadline_ms)
+        if adapting:
+            body_z = np.array(body_z_components(tuple(own[QUAT])))
+            l1_state = self.l1.predict(
+                l1_state, own[VEL], body_z, float(result.u[0]), result.a_model
+            )
+            last_l1 = t_s
         out = ControlOutput(
             result.u,
             result.status,
             result.solve_ms,
             result.iterations,
-            a_model,
+            result.a_model,
             a_sigma,
             result.plan,
         )
         return ControllerState(result.plan, l1_state, result.u, last_l1), out
-
-    def _u_ref(self, a_ext: np.ndarray) -> np.ndarray:
-        """Hover input against gravity and the modelled accelerations, within the bounds."""
-        need = self.mass * np.linalg.norm(np.array([0.0, 0.0, self.gravity]) - a_ext)
-        thrust = min(max(need, self.settings.thrust_min_n), self.settings.thrust_max_n)
-        return np.r_[thrust, 0.0, 0.0, 0.0]

@@ -61,28 +61,45 @@ class L1Adaptation:
         zero = np.zeros(3)
         return L1State(zero, zero, zero, started=False)
 
-    def step(
-        self,
-        state: L1State,
-        velocity: np.ndarray,
-        body_z: np.ndarray,
-        thrust_prev_n: float,
-        a_model: np.ndarray,
-    ) -> L1State:
-        """Advance one period T given the measured velocity [m/s, world], the body z axis in
-        the world frame, the previous thrust command [N] and the model's interaction
-        acceleration [m/s^2, world]."""
+    def adapt(self, state: L1State, velocity: np.ndarray) -> L1State:
+        """Adaptation law and filter (eqs. 5, 6) at a sample: the estimate for this period."""
         z = np.asarray(velocity, dtype=float)
         z_hat = state.z_hat if state.started else z
         sigma = self.adapt_gain * (z - z_hat)
         u_sigma = (state.u_sigma + sigma) * self.decay - sigma
         bound = self.settings.max_accel_m_s2
-        u_sigma = np.clip(u_sigma, -bound, bound)
+        return L1State(z_hat, sigma, np.clip(u_sigma, -bound, bound), started=True)
+
+    def predict(
+        self,
+        state: L1State,
+        velocity: np.ndarray,
+        body_z: np.ndarray,
+        thrust_n: float,
+        a_model: np.ndarray,
+    ) -> L1State:
+        """Advance the predictor (eq. 4) over one period with the thrust command held over it
+        [N], the body z axis (world), and the model's interaction acceleration [m/s^2]."""
+        z = np.asarray(velocity, dtype=float)
         z_hat_dot = (
             -self.gravity
             + a_model
-            + body_z * (thrust_prev_n / self.mass)
-            + sigma
-            + self.a * (z_hat - z)
+            + body_z * (thrust_n / self.mass)
+            + state.sigma_hat
+            + self.a * (state.z_hat - z)
         )
-        return L1State(z_hat + self.period * z_hat_dot, sigma, u_sigma, started=True)
+        return L1State(
+            state.z_hat + self.period * z_hat_dot, state.sigma_hat, state.u_sigma, started=True
+        )
+
+    def step(
+        self,
+        state: L1State,
+        velocity: np.ndarray,
+        body_z: np.ndarray,
+        thrust_n: float,
+        a_model: np.ndarray,
+    ) -> L1State:
+        """``adapt`` then ``predict``: one full period."""
+        adapted = self.adapt(state, velocity)
+        return self.predict(adapted, velocity, body_z, thrust_n, a_model)

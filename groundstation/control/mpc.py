@@ -28,6 +28,7 @@ STATUS_OK = "ok"
 STATUS_LATE = "late_fallback"
 STATUS_FAILED = "fallback_plan"
 STATUS_HOVER = "hover"
+_NO_ACCEL = np.zeros(3)
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,7 @@ class MpcResult:
     iterations: int
     qp_ok: bool
     plan: MpcPlan | None  # the plan now in force (None when hovering without one)
+    a_model: np.ndarray  # the model's interaction acceleration at x0 [m/s^2, world]
 
 
 class Mpc:
@@ -93,22 +95,14 @@ class Mpc:
         self.step = builder.settings.step_s
         self._hessian = self.fn.hessian
 
-    def cold_start(self, x0: np.ndarray, params: np.ndarray) -> ca.DM:
-        """Reference inputs rolled out from x0, as a plan vector."""
-        u_ref = np.asarray(params[self.builder.layout.u_ref])
-        us = np.tile(u_ref, (self.n, 1))
-        xs = np.array(self.fn.rollout(x0, us.T, params)).T
-        w = np.concatenate([np.c_[xs[:-1], us].ravel(), xs[-1]])
-        return ca.DM(w)
-
-    def hover_input(self, params: np.ndarray) -> np.ndarray:
-        u = np.array(params[self.builder.layout.u_ref], dtype=float)
+    def hover_input(self, u_ref: np.ndarray | None) -> np.ndarray:
+        """Hover thrust (the input reference when known, else m g within bounds), zero rates."""
         lo, hi = self.builder.input_bounds()
-        if not np.isfinite(u[0]):
-            u[0] = 0.5 * (lo[0] + hi[0])
-        u[0] = min(max(u[0], lo[0]), hi[0])
-        u[1:] = 0.0
-        return u
+        model = self.builder.model
+        thrust = model.mass_kg * model.gravity_m_s2
+        if u_ref is not None and np.isfinite(u_ref[0]):
+            thrust = float(u_ref[0])
+        return np.r_[min(max(thrust, lo[0]), hi[0]), 0.0, 0.0, 0.0]
 
     def solve(
         self,
@@ -122,52 +116,70 @@ class Mpc:
         start = self.clock()
         if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(params))):
             return self._fallback(
-                plan, t_s, params, STATUS_FAILED, 1e3 * (self.clock() - start), 0, False, plan
+                plan, t_s, None, STATUS_FAILED, self._ms(start), 0, False, plan, _NO_ACCEL
             )
-        x0_dm, p_dm = ca.DM(x0), ca.DM(params)
+        xp = ca.DM(np.concatenate([x0, params]))
         phi = 0.0 if plan is None else (t_s - plan.t_s) / self.step
         if plan is None or not 0.0 <= phi <= 1.0:
-            w_prev, phi = self.cold_start(x0, params), 0.0
+            w_prev, phi = self.fn.cold_start(xp), 0.0
         else:
             w_prev = plan.w
+        rti = self.settings.mode == "rti"
+        max_iter = 1 if rti else self.settings.max_iterations
         iterations, ok, w = 0, True, w_prev
-        max_iter = 1 if self.settings.mode == "rti" else self.settings.max_iterations
+        a_model = u_ref = None
         while iterations < max_iter:
-            w, step_norm, ok = self._sqp_step(w, phi, x0_dm, p_dm)
+            w, step_norm, ok, a_model, u_ref = self._sqp_step(w, phi, xp, need_norm=not rti)
             iterations += 1
             phi = 0.0
             if not ok or step_norm < self.settings.tolerance:
                 break
-        solve_ms = 1e3 * (self.clock() - start)
+        solve_ms = self._ms(start)
         if ok:
             new_plan = MpcPlan(t_s, w, self.n, self.step)
             u0 = np.asarray(w[NX : NX + NU].nonzeros())
             if solve_ms <= deadline_ms:
-                return MpcResult(u0, STATUS_OK, solve_ms, iterations, True, new_plan)
+                return MpcResult(u0, STATUS_OK, solve_ms, iterations, True, new_plan, a_model)
             return self._fallback(
-                plan, t_s, params, STATUS_LATE, solve_ms, iterations, True, new_plan
+                plan, t_s, u_ref, STATUS_LATE, solve_ms, iterations, True, new_plan, a_model
             )
-        return self._fallback(plan, t_s, params, STATUS_FAILED, solve_ms, iterations, False, plan)
+        return self._fallback(
+            plan,
+            t_s,
+            u_ref,
+            STATUS_FAILED,
+            solve_ms,
+            iterations,
+            False,
+            plan,
+            a_model if a_model is not None else _NO_ACCEL,
+        )
 
-    def _sqp_step(self, w_prev: ca.DM, phi: float, x0: ca.DM, p: ca.DM):
-        """One Gauss-Newton QP: returns (new plan vector, max |step|, success)."""
-        g, a, gap, lbx, ubx, lbx_free, ubx_free, w_bar = self.fn.qp_data(w_prev, phi, x0, p)
-        solver = self.fn.solver
-        sol = solver(h=self._hessian, g=g, a=a, lba=gap, uba=gap, lbx=lbx_free, ubx=ubx_free)
-        ok = bool(solver.stats().get("success", False))
-        w_new = w_bar + sol["x"]
-        if not ok or float(self.fn.bounds_violation(w_new)) > 1e-9:
+    def _ms(self, start: float) -> float:
+        return 1e3 * (self.clock() - start)
+
+    def _sqp_step(self, w_prev: ca.DM, phi: float, xp: ca.DM, need_norm: bool):
+        """One Gauss-Newton QP: (new plan vector, max |step|, success, a_model, u_ref).
+
+        The QP without input bounds is solved inside ``qp_data`` (a KKT solve); hpipm solves
+        the bounded QP only when that solution leaves the bounds."""
+        g, a, gap, lbx, ubx, w_bar, w_new, violation, a_dm, u_dm = self.fn.qp_data(w_prev, phi, xp)
+        a_model, u_ref = np.asarray(a_dm.nonzeros()), np.asarray(u_dm.nonzeros())
+        ok = True
+        if not float(violation) <= 1e-9:
+            solver = self.fn.solver
             sol = solver(h=self._hessian, g=g, a=a, lba=gap, uba=gap, lbx=lbx, ubx=ubx)
             ok = bool(solver.stats().get("success", False))
             w_new = w_bar + sol["x"]
         if not ok or not w_new.is_regular():
-            return w_prev, np.inf, False
-        return w_new, float(ca.norm_inf(sol["x"])), True
+            return w_prev, np.inf, False, a_model, u_ref
+        step_norm = float(ca.norm_inf(w_new - w_bar)) if need_norm else 0.0
+        return w_new, step_norm, True, a_model, u_ref
 
-    def _fallback(self, plan, t_s, params, status, solve_ms, iterations, qp_ok, keep):
+    def _fallback(self, plan, t_s, u_ref, status, solve_ms, iterations, qp_ok, keep, a_model):
         u = plan.input_at(t_s) if plan is not None else None
         if u is None or not np.all(np.isfinite(u)):
             return MpcResult(
-                self.hover_input(params), STATUS_HOVER, solve_ms, iterations, qp_ok, keep
+                self.hover_input(u_ref), STATUS_HOVER, solve_ms, iterations, qp_ok, keep, a_model
             )
-        return MpcResult(np.array(u), status, solve_ms, iterations, qp_ok, keep)
+        return MpcResult(np.array(u), status, solve_ms, iterations, qp_ok, keep, a_model)

@@ -48,12 +48,8 @@ class ParamLayout:
         return self.ref.stop
 
     @property
-    def u_ref(self) -> slice:
-        return slice(self.yaw + 1, self.yaw + 1 + NU)
-
-    @property
     def a_sigma(self) -> slice:
-        return slice(self.u_ref.stop, self.u_ref.stop + 3)
+        return slice(self.yaw + 1, self.yaw + 4)
 
     def neighbour(self, m: int) -> slice:
         start = self.a_sigma.stop + self.neighbour_size * m
@@ -67,7 +63,6 @@ class ParamLayout:
         self,
         ref_pv: np.ndarray,
         yaw: float,
-        u_ref: np.ndarray,
         a_sigma: np.ndarray,
         neighbours: list[np.ndarray],
     ) -> np.ndarray:
@@ -75,7 +70,6 @@ class ParamLayout:
         out = np.zeros(self.size)
         out[self.ref] = np.asarray(ref_pv, dtype=float).ravel()
         out[self.yaw] = yaw
-        out[self.u_ref] = u_ref
         out[self.a_sigma] = a_sigma
         for m, row in enumerate(neighbours[: self.max_neighbours]):
             out[self.neighbour(m)] = np.r_[row, 1.0]
@@ -86,12 +80,12 @@ class ParamLayout:
 class QpFunctions:
     """Casadi functions of the Gauss-Newton QP and its solvers; built once per problem."""
 
-    qp_data: ca.Function  # (w_prev, phi, x0, p) -> (g, a, gap, lbx, ubx, lbx/ubx_free, w_bar)
-    bounds_violation: ca.Function  # (w) -> max input-bound violation
+    qp_data: ca.Function  # (w_prev, phi, [x0; p]) -> QP, w_bar, free solution, a_model, u_ref
     interaction: ca.Function  # (x, p) -> modelled interaction acceleration now
     hessian: ca.DM
     solver: ca.Function  # hpipm
     rollout: ca.Function  # (x0, U (4, N), p) -> X (10, N+1)
+    cold_start: ca.Function  # ([x0; p]) -> w, the input reference rolled out from x0
 
 
 class OcpBuilder:
@@ -145,6 +139,14 @@ class OcpBuilder:
             "interaction", [x, p], [self.model.interaction_accel(x, self._neighbours(p, 0.0))]
         )
 
+    def u_ref(self, a_ext):
+        """Input reference: the thrust that holds hover against gravity and the modelled
+        accelerations a_ext (within the thrust bounds), and zero body rates."""
+        s = self.settings
+        g = self.model.gravity_m_s2
+        need = self.model.mass_kg * ca.norm_2(ca.vertcat(0, 0, g) - a_ext)
+        return ca.vertcat(ca.fmin(ca.fmax(need, s.thrust_min_n), s.thrust_max_n), 0, 0, 0)
+
     def x_ref(self, p, k: int):
         lay = self.layout
         ref = p[lay.ref][6 * k : 6 * k + 6]
@@ -188,7 +190,10 @@ class OcpBuilder:
         n, lay = self.n_stages, self.layout
         stages = self.stage_function().map(n, "serial")
         w_prev, phi = ca.MX.sym("w_prev", self.n_w), ca.MX.sym("phi")
-        x0, p = ca.MX.sym("x0", NX), ca.MX.sym("p", lay.size)
+        xp = ca.MX.sym("xp", NX + lay.size)  # one input: one conversion per call
+        x0, p = xp[:NX], xp[NX:]
+        a_model = self.interaction_function()(x0, p)
+        u_ref = self.u_ref(a_model + p[lay.a_sigma])
         w_bar = self._shift(w_prev, phi)
         xs, us = self._split(w_bar)
         t_ahead = ca.DM(self.settings.step_s * np.arange(n)).T
@@ -204,7 +209,7 @@ class OcpBuilder:
                 row.append(ca.MX(NX, tail))
             rows.append(ca.horzcat(*row))
             gaps.append(xs[k + 1] - x_next[:, k])
-            refs += [self.x_ref(p, k), p[lay.u_ref]]
+            refs += [self.x_ref(p, k), u_ref]
         refs.append(self.x_ref(p, n))
         a_mat = ca.vertcat(*rows)
         hess = self.hessian()
@@ -218,41 +223,70 @@ class OcpBuilder:
             ubw += [x0 - xs[0] if k == 0 else free, hi_u - us[k]]
         lbw = ca.vertcat(*lbw, -free)
         ubw = ca.vertcat(*ubw, free)
-        # Without input bounds: the unconstrained QP is solved first; when its solution
-        # satisfies the bounds it is the constrained optimum too (convex QP).
-        rest = ca.MX(np.full(self.n_w - NX, np.inf))
-        lbw_free = ca.vertcat(x0 - xs[0], -rest)
-        ubw_free = ca.vertcat(x0 - xs[0], rest)
+        # The QP without input bounds is equality-constrained: one sparse KKT solve (casadi's
+        # LDL^T, part of the generated code). When its solution satisfies the bounds it is
+        # also the solution of the bounded QP (convex), and hpipm is not needed.
+        fix_x0 = ca.horzcat(ca.MX.eye(NX), ca.MX(NX, self.n_w - NX))
+        a_eq = ca.vertcat(fix_x0, a_mat)
+        # Quasi-definite regularisation (H + eps I, -eps I) so that LDL^T needs no pivoting.
+        n_eq, eps = a_eq.shape[0], 1e-9
+        kkt = ca.blockcat(
+            [[ca.MX(hess + eps * ca.DM.eye(self.n_w)), a_eq.T], [a_eq, -eps * ca.MX.eye(n_eq)]]
+        )
+        rhs = ca.vertcat(-g, x0 - xs[0], ca.vertcat(*gaps))
+        order = self._kkt_order()
+        solution = ca.MX(self.n_w + n_eq, 1)
+        solution[order] = ca.solve(kkt[order, order], rhs[order], "ldl")
+        w_free = w_bar + solution[: self.n_w]
+        _, u_free = self._split(w_free)
+        violation = ca.mmax(ca.vertcat(*[ca.vertcat(lo_u - uk, uk - hi_u) for uk in u_free]))
+
         qp_data = ca.Function(
             "qp_data",
-            [w_prev, phi, x0, p],
-            [g, a_mat, ca.vertcat(*gaps), lbw, ubw, lbw_free, ubw_free, w_bar],
-            ["w_prev", "phi", "x0", "p"],
-            ["g", "a", "gap", "lbx", "ubx", "lbx_free", "ubx_free", "w_bar"],
+            [w_prev, phi, xp],
+            [g, a_mat, ca.vertcat(*gaps), lbw, ubw, w_bar, w_free, violation, a_model, u_ref],
+            ["w_prev", "phi", "xp"],
+            ["g", "a", "gap", "lbx", "ubx", "w_bar", "w_free", "violation", "a_model", "u_ref"],
         )
 
-        w = ca.SX.sym("w", self.n_w)
-        _, u_all = self._split(w)
-        viol = ca.vertcat(*[ca.vertcat(lo_u - uk, uk - hi_u) for uk in u_all])
-        bounds_violation = ca.Function("bounds_violation", [w], [ca.mmax(viol)])
-
-        u_seq = ca.MX.sym("U", NU, n)
         stage = self.stage_function()
-        traj, x_k = [x0], x0
+        x_in, p_in, u_seq = ca.MX.sym("x0", NX), ca.MX.sym("p", lay.size), ca.MX.sym("U", NU, n)
+        traj, x_k = [x_in], x_in
         for k in range(n):
-            x_k = stage(x_k, u_seq[:, k], p, k * self.settings.step_s)[0]
+            x_k = stage(x_k, u_seq[:, k], p_in, k * self.settings.step_s)[0]
             traj.append(x_k)
-        rollout = ca.Function("rollout", [x0, u_seq, p], [ca.horzcat(*traj)])
+        rollout = ca.Function("rollout", [x_in, u_seq, p_in], [ca.horzcat(*traj)])
+
+        # Cold start: the input reference held over the horizon, rolled out from x0.
+        u_hold = ca.repmat(u_ref, 1, n)
+        x_roll = rollout(x0, u_hold, p)
+        parts = []
+        for k in range(n):
+            parts += [x_roll[:, k], u_ref]
+        parts.append(x_roll[:, n])
+        cold_start = ca.Function("cold_start", [xp], [ca.vertcat(*parts)])
 
         sparsity = {"h": hess.sparsity(), "a": a_mat.sparsity()}
         return QpFunctions(
             qp_data,
-            bounds_violation,
             self.interaction_function(),
             hess,
             self._hpipm(sparsity),
             rollout,
+            cold_start,
         )
+
+    def _kkt_order(self) -> list[int]:
+        """A stage-by-stage ordering of the KKT unknowns [w, multipliers] (a banded matrix,
+        so the LDL^T factor has almost no fill-in)."""
+        n, stride = self.n_stages, NX + NU
+        fix, gap = self.n_w, self.n_w + NX
+        order = list(range(0, NX)) + list(range(fix, fix + NX))
+        for k in range(n):
+            order += list(range(k * stride + NX, (k + 1) * stride))  # u_k
+            order += list(range(gap + k * NX, gap + (k + 1) * NX))  # dynamics multiplier k
+            order += list(range((k + 1) * stride, (k + 1) * stride + NX))  # x_{k+1}
+        return order
 
     def _hpipm(self, sparsity) -> ca.Function:
         n = self.n_stages

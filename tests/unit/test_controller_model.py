@@ -46,7 +46,7 @@ def test_variant_model_matches_numpy(variant):
         nbs = [random_state(1.0 + RNG.uniform(0.15, 0.5)), random_state(RNG.uniform(0.5, 0.9))]
         a_sigma = RNG.normal(scale=0.3, size=3) if settings.uses_l1 else np.zeros(3)
         rows = ctrl.neighbour_rows(own, nbs)
-        p = ctrl.layout.pack(np.zeros((6, 6)), 0.0, np.zeros(4), a_sigma, rows)
+        p = ctrl.layout.pack(np.zeros((6, 6)), 0.0, a_sigma, rows)
         got = np.asarray(ctrl.mpc.fn.interaction(own, p)).ravel()
         expect = np.zeros(3)
         if settings.downwash_model != "none":
