@@ -31,6 +31,9 @@ Source = Literal["mocap", "plant", "replay"]
 CommandStatus = Literal["ok", "fallback_plan", "hover", "failsafe"]
 VerdictLevel = Literal["ok", "warn", "land", "stop"]
 ProcessState = Literal["starting", "ready", "flying", "landing", "done", "failed"]
+PhaseName = Literal[
+    "connect", "arm", "takeoff", "formation_hold", "trajectory", "land", "disarm", "done", "abort"
+]
 
 QUATERNION_NORM_TOL = 1e-3
 _MAX_COUNT = 2**64 - 1
@@ -119,6 +122,22 @@ def vector(n: int, doc: str) -> Any:
             out = tuple(map(float, value))
         if not all(map(math.isfinite, out)):
             raise MessageError(f"{name} must be finite, got {out}")
+        return out
+
+    return _spec(check, doc)
+
+
+def floats(doc: str) -> Any:
+    """A tuple of any number of finite floats (lengths checked by the message)."""
+
+    def check(value: Any, name: str) -> Vec:
+        if isinstance(value, str | bytes) or not hasattr(value, "__len__"):
+            raise MessageError(f"{name} must be a sequence of real numbers, got {value!r}")
+        if not all(_is_real(v) for v in value):
+            raise MessageError(f"{name} must hold real numbers only")
+        out = tuple(map(float, value))
+        if not all(map(math.isfinite, out)):
+            raise MessageError(f"{name} must be finite")
         return out
 
     return _spec(check, doc)
@@ -312,6 +331,84 @@ class FlightEvent(Message):
     detail: str = text("human-readable detail")
 
 
+@dataclass(frozen=True, kw_only=True)
+class MocapFrame(Message):
+    """One frame of a simulated motion-capture system (the mock plant's sensor model).
+
+    ``t_s`` is the capture time; the frame is published when it becomes available (after the
+    sensor latency). Body i has position ``positions_m[3i:3i+3]`` (world, m) and attitude
+    ``quaternions_xyzw[4i:4i+4]``; an occluded body is absent.
+    """
+
+    bodies: tuple[str, ...] = strings("rigid-body names, as the mocap system calls them")
+    positions_m: Vec = floats("3 per body: position, world frame, m")
+    quaternions_xyzw: Vec = floats("4 per body: attitude [qx, qy, qz, qw], body to world")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        n = len(self.bodies)
+        if len(self.positions_m) != 3 * n or len(self.quaternions_xyzw) != 4 * n:
+            raise MessageError(
+                f"MocapFrame: {n} bodies need {3 * n} positions and {4 * n} quaternion numbers"
+            )
+        for i in range(n):
+            q = self.quaternions_xyzw[4 * i : 4 * i + 4]
+            if abs(math.sqrt(sum(c * c for c in q)) - 1.0) > QUATERNION_NORM_TOL:
+                raise MessageError(f"MocapFrame: body {self.bodies[i]} quaternion is not unit")
+
+
+@dataclass(frozen=True, kw_only=True)
+class LinkSetpoint(Message):
+    """A setpoint on a mock radio link: cflib ``send_setpoint``'s four arguments.
+
+    ``t_s`` is when it left the radio process; the mock plant applies the link's latency and
+    loss from there.
+    """
+
+    radio: str = name("radio name as in the config")
+    vehicle: str = name("vehicle name as in the config")
+    roll_deg_s: float = finite("roll argument (rate mode: body x rate), deg/s")
+    pitch_deg_s: float = finite("pitch argument (rate mode: body y rate), deg/s")
+    yawrate_deg_s: float = finite("yawrate argument (the firmware negates it), deg/s")
+    thrust_counts: int = count("thrust command, counts 0..65535")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.thrust_counts > 65535:
+            raise MessageError(f"LinkSetpoint.thrust_counts {self.thrust_counts} > 65535")
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlightPhase(Message):
+    """The launcher's flight sequence, republished a few times per second.
+
+    The team reference's time zero (start of take-off) is ``reference_start_t_s`` on the
+    flight clock (0 until take-off starts). In ``abort`` every vehicle descends from where it
+    is; in ``disarm`` and ``done`` the motors get zero thrust.
+    """
+
+    phase: PhaseName = choice(PhaseName, "phase of the flight sequence")
+    reference_start_t_s: float = finite("flight time of the reference's t = 0, s", ge=0.0)
+    reason: str = text("why the phase was entered (abort reason, ...)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControlDiagnostics(Message):
+    """What a controller step modelled and planned (for the viewer; a few per second)."""
+
+    vehicle: str = name("vehicle name as in the config")
+    a_model_m_s2: Vec = vector(3, "modelled interaction acceleration, world frame, m/s^2")
+    a_sigma_m_s2: Vec = vector(3, "L1 disturbance estimate, world frame, m/s^2 (zeros: no L1)")
+    plan_positions_m: Vec = floats("MPC predicted positions, 3 per stage, world frame, m")
+    solve_ms: float = finite("compute time of the step, ms", ge=0.0)
+    status: str = name("controller status of the step")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if len(self.plan_positions_m) % 3:
+            raise MessageError("ControlDiagnostics.plan_positions_m needs 3 numbers per stage")
+
+
 MESSAGE_TYPES: dict[str, type[Message]] = {
     cls.__name__: cls
     for cls in (
@@ -323,5 +420,9 @@ MESSAGE_TYPES: dict[str, type[Message]] = {
         TimingStats,
         Heartbeat,
         FlightEvent,
+        MocapFrame,
+        LinkSetpoint,
+        FlightPhase,
+        ControlDiagnostics,
     )
 }

@@ -65,6 +65,34 @@ SAMPLES = [
     m.FlightEvent(
         t_s=1.0, seq=5, source="plant", kind="collision", vehicle="", detail="cf1-cf2 ünïcode"
     ),
+    m.MocapFrame(
+        t_s=2.0,
+        seq=3,
+        bodies=("cf1", "cf2"),
+        positions_m=(0.0, 0.0, 1.0, 0.1, 0.0, 0.8),
+        quaternions_xyzw=(0.0, 0.0, 0.0, 1.0, 0.0, 0.0, math.sin(0.1), math.cos(0.1)),
+    ),
+    m.LinkSetpoint(
+        t_s=2.5,
+        seq=4,
+        radio="radio_a",
+        vehicle="cf1",
+        roll_deg_s=1.5,
+        pitch_deg_s=-2.0,
+        yawrate_deg_s=0.0,
+        thrust_counts=36000,
+    ),
+    m.FlightPhase(t_s=3.0, seq=1, phase="takeoff", reference_start_t_s=2.0, reason=""),
+    m.ControlDiagnostics(
+        t_s=3.5,
+        seq=2,
+        vehicle="cf2",
+        a_model_m_s2=(0.0, 0.0, -1.2),
+        a_sigma_m_s2=(0.0, 0.1, -0.3),
+        plan_positions_m=(0.0, 0.0, 1.0, 0.01, 0.0, 1.0),
+        solve_ms=0.8,
+        status="ok",
+    ),
 ]
 
 

@@ -1,0 +1,100 @@
+"""Topics of the bus, built in this one place.
+
+A topic is ``<stream>`` or ``<stream>/<key>`` (key: a vehicle, or ``<process>/<vehicle>`` for
+timing), ASCII, followed by one space: the frame on the wire is ``topic + b" " + payload``
+(one ZeroMQ frame, so CONFLATE works). Names never contain ``/`` or a space, so subscribing
+to ``exact(...)`` (topic with its space) matches that topic only, and ``stream_prefix(...)``
+matches every key of a stream.
+
+Streams and their keys:
+
+========== ========================= ==========================================
+stream     key                       message
+========== ========================= ==========================================
+state      vehicle                   VehicleState (mocap process)
+command    vehicle                   Command (controller process)
+reference  vehicle                   Reference (controller process)
+diag       vehicle                   ControlDiagnostics (controller process)
+timing     process/vehicle           TimingStats (controllers, radios)
+link       vehicle                   LinkStats (radio process)
+setpoint   vehicle                   LinkSetpoint (mock radio link -> mock plant)
+frame      (none)                    MocapFrame (mock plant -> mock mocap source)
+verdict    (none)                    Verdict (supervisor)
+phase      (none)                    FlightPhase (launcher)
+heartbeat  process                   Heartbeat (every process)
+event      process                   FlightEvent (every process)
+========== ========================= ==========================================
+"""
+
+from __future__ import annotations
+
+from groundstation import messages as m
+
+SEPARATOR = b" "
+
+_STREAM_OF: dict[type[m.Message], str] = {
+    m.VehicleState: "state",
+    m.Command: "command",
+    m.Reference: "reference",
+    m.ControlDiagnostics: "diag",
+    m.TimingStats: "timing",
+    m.LinkStats: "link",
+    m.LinkSetpoint: "setpoint",
+    m.MocapFrame: "frame",
+    m.Verdict: "verdict",
+    m.FlightPhase: "phase",
+    m.Heartbeat: "heartbeat",
+    m.FlightEvent: "event",
+}
+STREAMS: frozenset[str] = frozenset(_STREAM_OF.values())
+
+
+class TopicError(ValueError):
+    """A topic part that is empty or contains a separator."""
+
+
+def topic(stream: str, *keys: str) -> bytes:
+    """The topic of ``stream`` for ``keys`` (no separator): e.g. ``topic("state", "cf1")``."""
+    if stream not in STREAMS:
+        raise TopicError(f"unknown stream {stream!r}")
+    for key in keys:
+        if not key or "/" in key or " " in key:
+            raise TopicError(f"topic key {key!r} must be non-empty without '/' or spaces")
+    return "/".join((stream, *keys)).encode("ascii")
+
+
+def exact(stream: str, *keys: str) -> bytes:
+    """Subscription prefix that matches this one topic only."""
+    return topic(stream, *keys) + SEPARATOR
+
+
+def stream_prefix(stream: str) -> bytes:
+    """Subscription prefix that matches every topic of ``stream``."""
+    if stream not in STREAMS:
+        raise TopicError(f"unknown stream {stream!r}")
+    return stream.encode("ascii")
+
+
+def topic_of(msg: m.Message) -> bytes:
+    """The topic a message is published on (its stream, and its vehicle or process)."""
+    stream = _STREAM_OF.get(type(msg))
+    if stream is None:
+        raise TopicError(f"no stream for {type(msg).__name__}")
+    if isinstance(msg, m.TimingStats):
+        return topic(stream, msg.process, msg.vehicle) if msg.vehicle else topic(stream, msg.process)
+    if isinstance(msg, m.Heartbeat):
+        return topic(stream, msg.process)
+    if isinstance(msg, m.FlightEvent):
+        return topic(stream, msg.source)
+    vehicle = getattr(msg, "vehicle", None)
+    return topic(stream, vehicle) if vehicle else topic(stream)
+
+
+def frame(topic_bytes: bytes, payload: bytes) -> bytes:
+    return topic_bytes + SEPARATOR + payload
+
+
+def split(data: bytes) -> tuple[bytes, bytes] | None:
+    """(topic, payload) of a frame, or None when it has no separator."""
+    head, sep, payload = data.partition(SEPARATOR)
+    return (head, payload) if sep else None
