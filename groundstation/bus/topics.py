@@ -81,7 +81,8 @@ def topic_of(msg: m.Message) -> bytes:
     if stream is None:
         raise TopicError(f"no stream for {type(msg).__name__}")
     if isinstance(msg, m.TimingStats):
-        return topic(stream, msg.process, msg.vehicle) if msg.vehicle else topic(stream, msg.process)
+        keys = (msg.process, msg.vehicle) if msg.vehicle else (msg.process,)
+        return topic(stream, *keys)
     if isinstance(msg, m.Heartbeat):
         return topic(stream, msg.process)
     if isinstance(msg, m.FlightEvent):

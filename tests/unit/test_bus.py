@@ -141,8 +141,17 @@ def test_expect_drops_other_types(bus):
 def test_nan_fields_survive_the_bus(bus):
     pub = bus.publisher()
     sub = bus.subscriber(topics.stream_prefix("timing"))
-    t = m.TimingStats(t_s=1.0, seq=0, process="radio_a", vehicle="cf1", period_ms=2.5,
-                      solve_ms=0.5, late_ticks=0, mocap_to_command_ms=math.nan, status="ok")  # fmt: skip
+    t = m.TimingStats(
+        t_s=1.0,
+        seq=0,
+        process="radio_a",
+        vehicle="cf1",
+        period_ms=2.5,
+        solve_ms=0.5,
+        late_ticks=0,
+        mocap_to_command_ms=math.nan,
+        status="ok",
+    )
     wait_joined(pub, sub, t)
     pub.publish(t)
     got = sub.recv(timeout_ms=500)
