@@ -79,7 +79,7 @@ def flush_costs(vehicles: int, repeats: int, directory: Path) -> dict[str, float
     return {
         "flush_3d_ms": statistics.median(scene_ms),
         "flush_series_ms": statistics.median(series_ms),
-        "series_samples_per_flush": round(len(msgs) / (repeats + 1)),
+        "messages_per_series_flush": round(len(msgs) / (repeats + 1)),
     }
 
 

@@ -89,6 +89,9 @@ class Series:
 Z_ERROR = Series("z_error_m", "z error, z - z_ref [m]")
 THRUST = Series("thrust_n", "thrust command [N]")
 L1 = Series("l1_m_s2", "L1 disturbance estimate, world [m/s^2]", ("x", "y", "z"))
+A_MODEL = Series(
+    "a_model_m_s2", "modelled interaction acceleration, world [m/s^2]", ("x", "y", "z")
+)
 SOLVE = Series("solve_ms", "solve time [ms]")
 LATENCY = Series("latency_ms", "mocap frame to command [ms]")
 LATE_TICKS = Series("late_ticks", "late ticks (cumulative)")
@@ -100,6 +103,7 @@ ALL_SERIES: tuple[Series, ...] = (
     Z_ERROR,
     THRUST,
     L1,
+    A_MODEL,
     SOLVE,
     LATENCY,
     LATE_TICKS,

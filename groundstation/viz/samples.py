@@ -11,7 +11,14 @@ import math
 
 import numpy as np
 
-from groundstation.messages import Command, LinkStats, TimingStats, VehicleState, Verdict
+from groundstation.messages import (
+    Command,
+    ControlDiagnostics,
+    LinkStats,
+    TimingStats,
+    VehicleState,
+    Verdict,
+)
 from groundstation.viz import paths
 from groundstation.viz.paths import Series
 
@@ -64,3 +71,11 @@ def l1_samples(vehicle: str, t_s: float, estimate) -> list[Sample]:
     if not all(map(math.isfinite, est)):
         return []
     return [(paths.L1, vehicle, float(t_s), est)]
+
+
+def diagnostics_samples(msg: ControlDiagnostics) -> list[Sample]:
+    """The L1 estimate and the modelled interaction acceleration of a controller step."""
+    return [
+        (paths.L1, msg.vehicle, msg.t_s, msg.a_sigma_m_s2),
+        (paths.A_MODEL, msg.vehicle, msg.t_s, msg.a_model_m_s2),
+    ]

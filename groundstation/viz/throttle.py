@@ -6,8 +6,9 @@
   are sent as columns (one ``send_columns`` per series) at most ``series_rate_hz`` times a
   second, so a solve-time spike between two 3D frames is not lost. With
   ``keep_series_history=False`` a series keeps only its latest sample too.
-- Changes of verdict level, command status and process state become text events, so a short
-  STOP between two flushes still shows. Events are kept (up to ``max_events``), never merged.
+- Changes of verdict level, command status, process state and flight phase become text
+  events, so a short STOP between two flushes still shows. Events are kept (up to
+  ``max_events``), never merged.
 
 ``offer`` only touches dicts and lists (a few microseconds); nothing here reads a clock:
 ``flush(now_s)`` is given the time (any monotonic seconds) by its caller.
@@ -25,7 +26,9 @@ import numpy as np
 
 from groundstation.messages import (
     Command,
+    ControlDiagnostics,
     FlightEvent,
+    FlightPhase,
     Heartbeat,
     LinkStats,
     Message,
@@ -116,6 +119,8 @@ class ThrottledView:
             Heartbeat: self._heartbeat,
             FlightEvent: self._event,
             ControllerDiagnostics: self._diagnostics,
+            ControlDiagnostics: self._control_diagnostics,
+            FlightPhase: self._phase,
         }
         if not view.enabled:
             self._handlers.clear()
@@ -148,6 +153,15 @@ class ThrottledView:
             self._predictions[d.vehicle] = (d.t_s, np.array(d.predicted_states, dtype=float))
         if d.l1_estimate is not None:
             self._append(samples.l1_samples(d.vehicle, d.t_s, d.l1_estimate))
+
+    def _control_diagnostics(self, msg: ControlDiagnostics) -> None:
+        if msg.plan_positions_m:
+            plan = np.asarray(msg.plan_positions_m, dtype=float).reshape(-1, 3)
+            self._predictions[msg.vehicle] = (msg.t_s, plan)
+        self._append(samples.diagnostics_samples(msg))
+
+    def _phase(self, msg: FlightPhase) -> None:
+        self._transition("phase", "", msg.phase, msg.t_s, "", msg.reason)
 
     def _append(self, items: list[samples.Sample]) -> None:
         for series, key, t_s, values in items:
@@ -200,7 +214,7 @@ class ThrottledView:
         self._last_value[(what, key)] = value
         detail = f"{before or 'none'} -> {value}" + (f": {why}" if why else "")
         vehicle = key if what == "command" else ""
-        source = key if what == "process" else "viewer"
+        source = {"process": key, "phase": "launcher"}.get(what, "viewer")
         self._event(
             FlightEvent(
                 t_s=t_s,

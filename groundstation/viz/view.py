@@ -9,6 +9,7 @@ Entity paths are in :mod:`groundstation.viz.paths`; frames and units as in
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ import rerun as rr
 
 from groundstation.messages import (
     Command,
+    ControlDiagnostics,
     FlightEvent,
     LinkStats,
     Reference,
@@ -31,6 +33,11 @@ from groundstation.viz.paths import Series
 from groundstation.viz.scene import SceneSpec
 from groundstation.viz.sinks import Mode, Sink, open_recording
 from models.state import POS, QUAT
+
+log = logging.getLogger(__name__)
+
+FLUSH_TIMEOUT_S = 5.0
+"""Longest wait for the sinks when closing (an unreachable viewer must not hang a shutdown)."""
 
 _LEVEL_WORDS = (
     (rr.TextLogLevel.ERROR, ("collision", "crash", "stop", "cut", "fail", "abort", "error")),
@@ -226,6 +233,13 @@ class FlightView:
         """The L1 disturbance estimate (3,), world frame [m/s^2]."""
         self.log_samples(samples.l1_samples(vehicle, t_s, estimate))
 
+    def log_control_diagnostics(self, msg: ControlDiagnostics) -> None:
+        """A controller step's plan (if any), L1 estimate and modelled interaction."""
+        if msg.plan_positions_m:
+            plan = np.asarray(msg.plan_positions_m, dtype=float).reshape(-1, 3)
+            self.log_prediction(msg.vehicle, msg.t_s, plan)
+        self.log_samples(samples.diagnostics_samples(msg))
+
     def log_timing(self, msg: TimingStats) -> None:
         self.log_samples(samples.timing_samples(msg))
 
@@ -291,5 +305,8 @@ class FlightView:
         """Flush everything and close the sinks (the .rrd file is complete afterwards)."""
         if not self.enabled:
             return
-        self.stream.flush()
+        try:
+            self.stream.flush(timeout_sec=FLUSH_TIMEOUT_S)
+        except RuntimeError as exc:  # rerun raises when a gRPC viewer cannot be reached
+            log.warning("recording %s: %s", self.stream.get_recording_id(), exc)
         self.stream.disconnect()

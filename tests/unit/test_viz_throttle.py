@@ -9,7 +9,14 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
-from groundstation.messages import Command, Heartbeat, VehicleState, Verdict
+from groundstation.messages import (
+    Command,
+    ControlDiagnostics,
+    FlightPhase,
+    Heartbeat,
+    VehicleState,
+    Verdict,
+)
 from groundstation.viz import FlightView, SceneSpec, paths
 from groundstation.viz.readback import read_recording
 from groundstation.viz.runner import run_viewer
@@ -244,3 +251,37 @@ def test_controller_diagnostics_is_frozen():
     d = ControllerDiagnostics(0.0, "cf1")
     with pytest.raises(AttributeError):
         d.vehicle = "cf2"
+
+
+def test_bus_diagnostics_and_flight_phases():
+    spy = SpyView()
+    throttle = ThrottledView(spy)
+    plan = np.column_stack([np.arange(21) * 0.01, np.zeros(21), np.ones(21)]).ravel()
+    throttle.offer(
+        ControlDiagnostics(
+            t_s=0.5,
+            seq=1,
+            vehicle="cf2",
+            a_model_m_s2=(0.0, 0.0, -1.5),
+            a_sigma_m_s2=(0.0, 0.1, -0.2),
+            plan_positions_m=plan,
+            solve_ms=1.2,
+            status="ok",
+        )
+    )
+    throttle.offer(FlightPhase(t_s=0.0, seq=0, phase="takeoff", reference_start_t_s=0.0, reason=""))
+    throttle.offer(FlightPhase(t_s=0.1, seq=1, phase="takeoff", reference_start_t_s=0.0, reason=""))
+    throttle.offer(
+        FlightPhase(t_s=0.6, seq=2, phase="abort", reference_start_t_s=0.0, reason="radio_a died")
+    )
+    throttle.flush(0.0)
+    ((vehicle, t_s, states),) = spy.predictions
+    assert vehicle == "cf2" and t_s == 0.5 and states.shape == (21, 3)
+    assert states[-1, 0] == pytest.approx(0.2)
+    assert spy.series[(paths.A_MODEL.name, "cf2")][0][1] == [(0.0, 0.0, -1.5)]
+    assert spy.series[(paths.L1.name, "cf2")][0][1] == [(0.0, 0.1, -0.2)]
+    assert [(e.source, e.kind) for e in spy.events] == [
+        ("launcher", "phase_takeoff"),
+        ("launcher", "phase_abort"),
+    ]
+    assert spy.events[1].detail == "takeoff -> abort: radio_a died"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import socket
 from pathlib import Path
 
 import numpy as np
@@ -161,3 +162,32 @@ def test_scene_from_the_shipped_config():
 )
 def test_event_levels(kind, level):
     assert event_level(kind) == level
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_url_streams_to_a_running_viewer_and_still_saves(tmp_path):
+    server = rr.RecordingStream("tight-formation", recording_id="server")
+    url = server.serve_grpc(grpc_port=_free_port())  # stands in for a running viewer
+    live = FlightView.open(SceneSpec(("cf1",)), "live", "spawn", url=url)
+    assert live.sink.mode == "spawn" and live.sink.url == url
+    live.log_l1("cf1", 0.1, [0.0, 0.0, 1.0])
+    live.close()
+    tee = FlightView.open(SceneSpec(("cf1",)), "tee", "save", tmp_path / "tee.rrd", url=url)
+    tee.log_l1("cf1", 0.1, [0.0, 0.0, 1.0])
+    tee.close()
+    server.disconnect()
+    assert read_recording(tmp_path / "tee.rrd").rows[paths.L1.path("cf1")] == 1
+
+
+@pytest.mark.slow
+def test_an_unreachable_viewer_does_not_lose_the_file(tmp_path):
+    url = f"rerun+http://127.0.0.1:{_free_port()}/proxy"  # nobody listens
+    view = FlightView.open(SceneSpec(("cf1",)), "lonely", "save", tmp_path / "l.rrd", url=url)
+    view.log_l1("cf1", 0.1, [0.0, 0.0, 1.0])
+    view.close()  # warns after the flush timeout instead of raising
+    assert read_recording(tmp_path / "l.rrd").rows[paths.L1.path("cf1")] == 1
