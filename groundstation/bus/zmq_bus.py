@@ -19,6 +19,7 @@ from __future__ import annotations
 import itertools
 import logging
 import threading
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -149,13 +150,15 @@ class Subscriber:
 
     def recv(self, timeout_ms: float = 0.0) -> Message | None:
         """The next valid message, waiting up to ``timeout_ms`` for one; None if none."""
-        if timeout_ms > 0 and not self.socket.poll(timeout_ms):
-            return None
+        deadline = time.monotonic() + timeout_ms / 1000.0
         while True:
             try:
                 data = self.socket.recv(zmq.NOBLOCK)
             except zmq.Again:
-                return None
+                remaining_ms = (deadline - time.monotonic()) * 1000.0
+                if remaining_ms <= 0 or not self.socket.poll(remaining_ms):
+                    return None
+                continue
             msg = self._accept(data)
             if msg is not None:
                 return msg
