@@ -13,8 +13,10 @@ interaction forces are evaluated every physics_rate / aero_rate_hz steps and hel
 from __future__ import annotations
 
 import math
+import subprocess
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
@@ -45,21 +47,48 @@ _MODE_NAMES = {MODE_OFF: "off", MODE_RATE: "rate", MODE_LEVEL: "level"}
 
 @dataclass(frozen=True)
 class PlantState:
-    """Everything that evolves. Arrays are read-only; ``step`` returns fresh ones.
+    """Everything that evolves, in one read-only array; ``step`` returns a new state.
 
-    ``z`` (N, layout.Z.width): rigid body, rotors, firmware; ``u`` (N, layout.U.width): the
-    pending setpoint and the held user wrench; ``aero`` (N, layout.A.width): the held
-    compiled wrench; ``gusts`` (N*N*3): pair turbulence; ``rng`` the generator's state.
+    ``data`` holds, for n vehicles and in this order, ``z`` (n, layout.Z.width: rigid body,
+    rotors, firmware), ``u`` (n, layout.U.width: the pending setpoint and the held user
+    wrench), ``aero`` (n, layout.A.width: the held compiled wrench) and ``gusts`` (n*n*3 pair
+    turbulence); the properties are views. ``rng`` is the random generator's state.
     """
 
     step: int
     t_s: float
-    z: np.ndarray
-    u: np.ndarray
-    aero: np.ndarray
-    gusts: np.ndarray
+    n: int
+    data: np.ndarray
     rng: dict
     collisions: frozenset[tuple[int, int]]
+
+    @property
+    def z(self) -> np.ndarray:
+        return self.data[_segments(self.n)["z"]].reshape(self.n, Z.width)
+
+    @property
+    def u(self) -> np.ndarray:
+        return self.data[_segments(self.n)["u"]].reshape(self.n, U.width)
+
+    @property
+    def aero(self) -> np.ndarray:
+        return self.data[_segments(self.n)["aero"]].reshape(self.n, A.width)
+
+    @property
+    def gusts(self) -> np.ndarray:
+        return self.data[_segments(self.n)["gusts"]]
+
+
+@cache
+def _segments(n: int) -> dict[str, slice]:
+    sizes = {"z": n * Z.width, "u": n * U.width, "aero": n * A.width}
+    sizes["gusts"] = n * n * GUST_CHANNELS
+    out, start = {}, 0
+    for name, size in sizes.items():
+        out[name] = slice(start, start + size)
+        start += size
+    out["all"] = slice(0, start)
+    return out
 
 
 class Plant:
@@ -70,7 +99,8 @@ class Plant:
     into the compiled step) or any InteractionModel (numpy, called at aero_rate_hz).
 
     ``aero_function`` and ``physics_function`` are the casadi functions of models.plant.compiled
-    (for inspection and tests; ``step`` calls them through bound buffers).
+    (for inspection and tests; ``step`` calls them through bound buffers); ``backend`` is the
+    backend in use ("auto" falls back to "vm" when compiling fails).
     """
 
     def __init__(
@@ -131,11 +161,14 @@ class Plant:
 
     def _bind(self) -> None:
         n, s = len(self.vehicles), self.settings
-        self._z = np.zeros((n, Z.width))
+        seg = _segments(n)
+        self._work = np.zeros(seg["all"].stop)  # the state being stepped; z, u, a, g are views
+        self._z = self._work[seg["z"]].reshape(n, Z.width)
+        self._u = self._work[seg["u"]].reshape(n, U.width)
+        self._a = self._work[seg["aero"]].reshape(n, A.width)
+        self._g = self._work[seg["gusts"]]
+        self._last: PlantState | None = None  # the state whose content _work holds
         self._z_next = np.zeros((n, Z.width))
-        self._u = np.zeros((n, U.width))
-        self._a = np.zeros((n, A.width))
-        self._g = np.zeros(n * n * GUST_CHANNELS)
         self._g_next = np.zeros(n * n * GUST_CHANNELS)
         self._noise = np.zeros(n * n * GUST_CHANNELS)
         self._rng = np.random.Generator(np.random.PCG64(0))
@@ -144,13 +177,23 @@ class Plant:
         physics = build_physics(self.vehicles, s, self.environment.gravity_m_s2, dt_ctrl)
         aero = build_aero(self.vehicles, self.compiled_models, s, self.aero_every * self.dt)
         self.aero_function, self.physics_function = aero, physics
+        z_args = [self._z, self._u, self._a, self._tick]
+        g_args = [self._z, self._g, self._noise]
         backend = resolve_backend(s.backend)
-        self._physics = BoundFunction(
-            physics, [self._z, self._u, self._a, self._tick], [self._z_next, self._flagged], backend
-        )
-        self._aero = BoundFunction(
-            aero, [self._z, self._g, self._noise], [self._a, self._g_next, self._nearest], backend
-        )
+        try:
+            self._physics = BoundFunction(physics, z_args, [self._z_next, self._flagged], backend)
+            self._aero = BoundFunction(
+                aero, g_args, [self._a, self._g_next, self._nearest], backend
+            )
+        except (OSError, subprocess.CalledProcessError, RuntimeError):
+            if s.backend != "auto":
+                raise
+            backend = "vm"  # "auto": no usable compiler or cache directory
+            self._physics = BoundFunction(physics, z_args, [self._z_next, self._flagged], backend)
+            self._aero = BoundFunction(
+                aero, g_args, [self._a, self._g_next, self._nearest], backend
+            )
+        self.backend = backend
 
     # --- state ------------------------------------------------------------------------------
 
@@ -181,16 +224,9 @@ class Plant:
                 on_floor = v.initial_position_m[2] <= self.settings.floor.height_m + 1e-9
                 z[i, Z.index("contact")] = float(self.settings.floor.enabled and on_floor)
         rng = np.random.Generator(np.random.PCG64(self.settings.seed))
-        return PlantState(
-            step=0,
-            t_s=0.0,
-            z=_frozen(z),
-            u=_frozen(np.zeros((n, U.width))),
-            aero=_frozen(np.zeros((n, A.width))),
-            gusts=_frozen(np.zeros(n * n * GUST_CHANNELS)),
-            rng=rng.bit_generator.state,
-            collisions=frozenset(),
-        )
+        data = np.zeros(_segments(n)["all"].stop)
+        data[_segments(n)["z"]] = z.ravel()
+        return PlantState(0, 0.0, n, _frozen(data), rng.bit_generator.state, frozenset())
 
     def true_states(self, state: PlantState) -> np.ndarray:
         """(N, 13) true states [p, v, q xyzw, w] in vehicle order (a copy)."""
@@ -229,14 +265,18 @@ class Plant:
         steps = math.floor((t_end - state.t_s) / self.dt + 1e-6)
         if steps < 0:
             raise ValueError(f"t_end {t_end} is before the state's time {state.t_s}")
-        self._z[:] = state.z
-        self._u[:] = state.u
-        self._a[:] = state.aero
-        self._g[:] = state.gusts
+        rng = self._rng
+        if state is not self._last:
+            if state.n != len(self.vehicles):
+                raise ValueError(
+                    f"a state of {state.n} vehicles for a plant of {len(self.vehicles)}"
+                )
+            self._work[:] = state.data
+            rng.bit_generator.state = state.rng
+        self._last = None  # until this call completes, _work holds no finished state
+        self._drew = False
         events: list[PlantEvent] = []
         self._deliver(setpoints, state.t_s, events)
-        rng = self._rng
-        rng.bit_generator.state = state.rng
         collisions = state.collisions
         u_fresh, tick, flagged = self._u[:, _U_FRESH], self._tick, self._flagged
         for k in range(steps):
@@ -251,16 +291,11 @@ class Plant:
             if k == 0:
                 u_fresh[:] = 0.0
         step = state.step + steps
+        rng_state = rng.bit_generator.state if self._drew else state.rng
         new = PlantState(
-            step=step,
-            t_s=step * self.dt,
-            z=_frozen(self._z.copy()),
-            u=_frozen(self._u.copy()),
-            aero=_frozen(self._a.copy()),
-            gusts=_frozen(self._g.copy()),
-            rng=rng.bit_generator.state,
-            collisions=collisions,
+            step, step * self.dt, state.n, _frozen(self._work.copy()), rng_state, collisions
         )
+        self._last = new
         return new, events
 
     def _deliver(self, setpoints: Mapping[str, Setpoint], t_s: float, events: list) -> None:
@@ -279,6 +314,7 @@ class Plant:
     def _aero_tick(self, rng, t_s: float, collisions, events: list):
         if self.settings.turbulence.enabled:
             self._noise[:] = rng.standard_normal(self._noise.size)
+            self._drew = True
         self._aero.call()
         self._g[:] = self._g_next
         if self.user_models:
