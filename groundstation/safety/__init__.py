@@ -1,0 +1,1 @@
+"""Safety: the supervisor's pure rules (rules.py)."""
