@@ -3,8 +3,9 @@
     python -m tools.replay <flight-log-dir> [--out file.rrd] [--config setup.toml]
         [--source mocap|plant|replay] [--recording-id ID] [--json]
 
-``--config`` takes the separation ellipsoid, geofence and vehicles from a flight setup file
-(default: the log's meta.json, else defaults). Open the result with ``rerun <file.rrd>``.
+``--config`` takes the separation ellipsoid and geofence from a flight setup file (default:
+the log's meta.json, else defaults); the vehicles are always the log's. Open the result
+with ``rerun <file.rrd>``.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from pathlib import Path
 from groundstation.config import ConfigError, format_error, load_config
 from groundstation.viz.readback import read_recording
 from groundstation.viz.replay import replay_to_rrd
-from groundstation.viz.scene import SceneSpec
 from models.flightlog import FlightLogError
 
 
@@ -36,14 +36,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
-        scene = SceneSpec.from_config(load_config(args.config)) if args.config else None
+        config = load_config(args.config) if args.config else None
         start = time.perf_counter()
         out = replay_to_rrd(
             args.log_dir,
             args.out,
             recording_id=args.recording_id,
             source=args.source,
-            scene=scene,
+            config=config,
         )
         seconds = time.perf_counter() - start
     except ConfigError as err:

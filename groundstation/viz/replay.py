@@ -6,7 +6,9 @@ replay costs milliseconds per stream, not per row.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -49,6 +51,17 @@ def _status_changes(t: np.ndarray, status: np.ndarray, initial: str = "ok"):
     return [(float(t[i]), str(before[i]), str(status[i])) for i in changed]
 
 
+def scene_for_log(log: FlightLog, config: Any | None = None) -> SceneSpec:
+    """The log's vehicles, with the separation and geofence of a FlightConfig if given, else
+    those of the log's meta.json (keys ``separation_m``, ``geofence_m``), else defaults."""
+    vehicles = _vehicles(log)
+    if not vehicles:
+        raise ValueError(f"{log.directory}: the flight log has no vehicles")
+    if config is None:
+        return SceneSpec.from_log_meta(log.meta, vehicles)
+    return dataclasses.replace(SceneSpec.from_config(config), vehicles=vehicles)
+
+
 def log_flight(view: FlightView, log: FlightLog, source: str | None = None) -> None:
     """Log every stream of ``log`` into ``view`` (states from ``source``, or the preferred)."""
     for vehicle in view.scene.vehicles:
@@ -85,19 +98,17 @@ def replay_to_rrd(
     recording_id: str | None = None,
     source: str | None = None,
     scene: SceneSpec | None = None,
+    config: Any | None = None,
 ) -> Path:
     """Write the recording of the flight log in ``log_dir`` to ``out_path`` and return it.
 
     ``out_path`` defaults to ``<log_dir>/replay.rrd``; ``recording_id`` to
-    ``replay-<flight_id>``; ``scene`` to the log's vehicles with the separation and geofence
-    of its meta (``separation_m``, ``geofence_m``) or SceneSpec's defaults.
+    ``replay-<flight_id>``; ``scene`` (which vehicles are drawn, and how) to
+    :func:`scene_for_log` of the log and ``config`` (a FlightConfig, optional).
     """
     log = read_flight_log(log_dir)
     out = Path(out_path) if out_path is not None else Path(log_dir) / "replay.rrd"
-    vehicles = _vehicles(log)
-    if not vehicles:
-        raise ValueError(f"{log_dir}: the flight log has no vehicles")
-    scene = scene or SceneSpec.from_log_meta(log.meta, vehicles)
+    scene = scene or scene_for_log(log, config)
     rid = recording_id or f"replay-{log.meta.get('flight_id', Path(log_dir).name)}"
     view = FlightView.open(scene, rid, "save", out)
     try:

@@ -273,8 +273,9 @@ class FlightView:
     def log_series_columns(self, series: Series, key: str, t_s, values) -> None:
         """One series over time: ``t_s`` (n,) [s], ``values`` (n,) or (n, components)."""
         t = np.asarray(t_s, dtype=float).reshape(-1)
-        v = np.asarray(values, dtype=float).reshape(t.size, -1)
-        if v.shape[1] != len(series.components):
+        width = len(series.components)
+        v = np.asarray(values, dtype=float).reshape(t.size, width if t.size == 0 else -1)
+        if v.shape[1] != width:
             raise ValueError(
                 f"{series.name} has {len(series.components)} components, got {v.shape}"
             )

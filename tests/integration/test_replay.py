@@ -110,3 +110,18 @@ def test_cli_writes_the_recording_and_ends_with_json(flight_log, tmp_path, capsy
 def test_cli_reports_a_missing_log(tmp_path, capsys):
     assert replay_cli.main([str(tmp_path / "nope")]) == 2
     assert "not a flight directory" in capsys.readouterr().err
+
+
+def test_cli_with_a_config_keeps_the_logs_vehicles(tmp_path, capsys):
+    log_dir = tmp_path / "two"
+    with FlightLogWriter(log_dir, "sim", meta=flight_meta("two", {"top": {}, "low": {}})) as w:
+        for k in range(10):
+            w.append_state(k * 0.01, "top", (0, 0, 1.2), (0, 0, 0), (0, 0, 0, 1), (0, 0, 0))
+            w.append_command(k * 0.01, "low", 0.33, (0, 0, 0))  # low: commands, no states
+    config = Path(__file__).parents[2] / "config" / "tight_istack.toml"
+    out = tmp_path / "two.rrd"
+    assert replay_cli.main([str(log_dir), "--out", str(out), "--config", str(config)]) == 0
+    rec = read_recording(out)
+    assert rec.rows[paths.vehicle("top")] == 10 and rec.rows[paths.THRUST.path("low")] == 10
+    assert paths.vehicle("cf1") not in rec.entity_paths
+    assert paths.GEOFENCE in rec.entity_paths  # from the config, the log's meta has none
