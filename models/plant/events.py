@@ -9,7 +9,8 @@ EventKind = Literal[
     "nan_command",  # a setpoint with a non-finite value: rejected, previous setpoint kept
     "bad_command",  # a setpoint out of range (rates, thrust counts): rejected likewise
     "bad_interaction",  # a user interaction model returned non-finite or misshaped values
-    "below_floor",  # the floor stopped a body that would have gone through it
+    "below_floor",  # the floor stopped a body that would have gone through it (hard impact)
+    "touchdown",  # the floor stopped a body slower than events.hard_landing_m_s (a landing)
     "collision",  # two bodies' centres closer than events.collision_distance_m
     "tumble",  # firmware tumble check: motors cut for good
     "watchdog_level",  # no setpoint for watchdog_level_s: levelling

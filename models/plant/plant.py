@@ -365,8 +365,10 @@ class Plant:
             name = self.names[i]
             if new[i, contact] > old[i, contact]:
                 speed = new[i, Z.index("impact")]
+                hard = speed >= self.settings.events.hard_landing_m_s
+                kind = "below_floor" if hard else "touchdown"
                 events.append(
-                    PlantEvent(t_s, name, "below_floor", f"stopped by the floor at {speed:.3f} m/s")
+                    PlantEvent(t_s, name, kind, f"stopped by the floor at {speed:.3f} m/s")
                 )
             if new[i, crashed] > old[i, crashed]:
                 events.append(PlantEvent(t_s, name, "tumble", "tumble check: motors cut"))

@@ -136,6 +136,9 @@ class EventSettings:
     """Thresholds of the reported events."""
 
     collision_distance_m: float = bounded(0.05, gt=0.0, doc="centres closer: collision")
+    hard_landing_m_s: float = bounded(
+        0.5, ge=0.0, doc="floor impacts at least this fast are below_floor, slower touchdown"
+    )
 
 
 @dataclass(frozen=True)

@@ -196,6 +196,14 @@ def test_a_falling_vehicle_is_stopped_by_the_floor_and_reported():
     np.testing.assert_array_equal(trace[-1, 0, 3:6], 0.0)
 
 
+def test_a_gentle_landing_is_a_touchdown_not_a_crash():
+    plant = make_plant([(0.0, 0.0, 0.05)])
+    state = plant.initial_state(airborne=True)
+    state, events, trace = fly(plant, state, hover(thrust=0.8 * WEIGHT), 0.5)
+    assert [e.kind for e in events] == ["touchdown"]
+    assert trace[-1, 0, 2] == 0.0
+
+
 def test_bodies_closer_than_their_radius_are_a_collision():
     plant = make_plant([(0.0, 0.0, 1.0), (0.04, 0.0, 1.0), (1.0, 0.0, 1.0)])
     state, events, _ = fly(plant, plant.initial_state(airborne=True), hover(), 0.05)
