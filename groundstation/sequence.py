@@ -1,0 +1,223 @@
+"""The flight sequence, pure: the launcher's state machine and what each controller does.
+
+Phases: ``connect`` (wait until every process is ready, mocap sees every vehicle and the
+supervisor says ok) -> ``arm`` (zero-thrust setpoints release the firmware's thrust lock)
+-> ``takeoff`` -> ``formation_hold`` -> ``trajectory`` -> ``land`` (these four follow the
+team reference from its time zero) -> ``disarm`` (zero thrust) -> ``done``.
+
+``abort`` can be asked for in any phase. On the ground (connect, arm, disarm) it ends the
+flight at once (``done``); in the air it enters ``abort``: every vehicle descends from where it
+is to the floor, then ``disarm``. A supervisor verdict of land or stop, or no fresh verdict,
+aborts a flight in the air too. Every transition is returned, with its reason, for the log.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+AIRBORNE = ("takeoff", "formation_hold", "trajectory", "land", "abort")
+GROUND = ("connect", "arm", "disarm", "done")
+
+
+@dataclass(frozen=True)
+class SequencePlan:
+    """Durations of the flight [s]; the four reference phases come from the team reference."""
+
+    takeoff_s: float
+    settle_s: float
+    trajectory_s: float
+    land_s: float
+    connect_timeout_s: float = 120.0
+    arm_s: float = 0.5
+    disarm_s: float = 0.5
+    land_grace_s: float = 2.0
+    abort_timeout_s: float = 8.0
+
+    @classmethod
+    def from_reference(cls, reference, **overrides) -> SequencePlan:
+        """From a VehicleReference (every vehicle of a team shares its phase times)."""
+        ph = reference.phase_times
+        return cls(
+            takeoff_s=ph["takeoff"][1] - ph["takeoff"][0],
+            settle_s=ph["settle"][1] - ph["settle"][0],
+            trajectory_s=ph["hold"][1] - ph["traverse"][0],
+            land_s=ph["land"][1] - ph["land"][0],
+            **overrides,
+        )
+
+    @property
+    def reference_s(self) -> float:
+        return self.takeoff_s + self.settle_s + self.trajectory_s + self.land_s
+
+
+@dataclass(frozen=True)
+class SequenceInputs:
+    """What the launcher saw at ``t_s``.
+
+    ``graph_ready``: every process ready, every vehicle seen; ``verdict``: the level of the
+    latest fresh verdict, or None when none is fresh; ``landed``: every vehicle on the floor;
+    ``abort``: a reason to abort (Ctrl-C, a crashed process), or "".
+    """
+
+    t_s: float
+    graph_ready: bool = False
+    verdict: str | None = None
+    landed: bool = False
+    abort: str = ""
+
+
+@dataclass(frozen=True)
+class SequenceState:
+    phase: str = "connect"
+    entered_t_s: float = 0.0
+    reference_start_t_s: float = 0.0
+    reason: str = ""
+
+    @property
+    def finished(self) -> bool:
+        return self.phase == "done"
+
+
+@dataclass(frozen=True)
+class Transition:
+    t_s: float
+    source: str
+    target: str
+    reason: str
+
+
+def start(t_s: float) -> SequenceState:
+    return SequenceState("connect", t_s)
+
+
+def advance(
+    plan: SequencePlan, state: SequenceState, seen: SequenceInputs
+) -> tuple[SequenceState, list[Transition]]:
+    """The state after ``seen``; at most one transition per call."""
+    target, reason = _next(plan, state, seen)
+    if target is None:
+        return state, []
+    ref0 = seen.t_s if target == "takeoff" else state.reference_start_t_s
+    new = SequenceState(target, seen.t_s, ref0, reason)
+    return new, [Transition(seen.t_s, state.phase, target, reason)]
+
+
+def _next(plan: SequencePlan, state: SequenceState, seen: SequenceInputs):
+    phase, t = state.phase, seen.t_s
+    in_phase = t - state.entered_t_s
+    if phase == "done":
+        return None, ""
+    abort = seen.abort or _verdict_abort(state.phase, seen.verdict)
+    if abort and phase not in ("abort", "disarm"):
+        return ("abort", abort) if phase in AIRBORNE else ("done", abort)
+    if phase == "connect":
+        if seen.graph_ready and seen.verdict in ("ok", "warn"):
+            return "arm", "every process ready, every vehicle seen, verdict ok"
+        if in_phase > plan.connect_timeout_s:
+            return "done", f"graph not ready after {plan.connect_timeout_s:g} s"
+        return None, ""
+    if phase == "arm":
+        return ("takeoff", "armed") if in_phase >= plan.arm_s else (None, "")
+    if phase == "abort":
+        if seen.landed:
+            return "disarm", "landed after abort"
+        if in_phase > plan.abort_timeout_s:
+            return "disarm", f"abort descent took over {plan.abort_timeout_s:g} s"
+        return None, ""
+    if phase == "disarm":
+        return ("done", "disarmed") if in_phase >= plan.disarm_s else (None, "")
+    return _reference_phase(plan, phase, t - state.reference_start_t_s, seen.landed)
+
+
+def _verdict_abort(phase: str, verdict: str | None) -> str:
+    if phase not in AIRBORNE or phase == "abort":
+        return ""
+    if verdict is None:
+        return "no fresh supervisor verdict"
+    if verdict in ("land", "stop"):
+        return f"supervisor verdict {verdict}"
+    return ""
+
+
+def _reference_phase(plan: SequencePlan, phase: str, tau: float, landed: bool):
+    ends = {
+        "takeoff": plan.takeoff_s,
+        "formation_hold": plan.takeoff_s + plan.settle_s,
+        "trajectory": plan.takeoff_s + plan.settle_s + plan.trajectory_s,
+    }
+    following = {"takeoff": "formation_hold", "formation_hold": "trajectory", "trajectory": "land"}
+    if phase in ends:
+        return (following[phase], "reference phase over") if tau >= ends[phase] else (None, "")
+    if phase == "land" and tau >= plan.reference_s:
+        if landed:
+            return "disarm", "landed"
+        if tau >= plan.reference_s + plan.land_grace_s:
+            return "disarm", f"not landed {plan.land_grace_s:g} s after the reference ended"
+    return None, ""
+
+
+# --- what a controller does -------------------------------------------------------------------
+
+MODES = ("idle", "zero", "track", "descend", "cut")
+"""idle: send nothing; zero: zero-thrust setpoints (arm, disarm); track: follow the team
+reference; descend: controlled descent from where the vehicle is; cut: zero thrust now."""
+
+
+def control_mode(phase: str | None, phase_fresh: bool, verdict: str | None, failsafe: str) -> str:
+    """The controller's mode.
+
+    ``phase``: the launcher's latest phase (None: never heard), ``phase_fresh``: heard
+    recently; ``verdict``: the latest fresh verdict level (None: none fresh); ``failsafe``:
+    "land" or "cut", what to do in the air when the verdict or the launcher falls silent.
+    """
+    if verdict == "stop":
+        return "cut"
+    if phase is None or phase == "connect":
+        return "idle"
+    if phase not in AIRBORNE:
+        return "zero"
+    if not phase_fresh or verdict is None:
+        return "descend" if failsafe == "land" else "cut"
+    if verdict == "land" or phase == "abort":
+        return "descend"
+    return "track"
+
+
+@dataclass(frozen=True)
+class DescentReference:
+    """A vertical minimum-jerk descent from ``start`` to ``floor_z_m`` starting at t0_s.
+
+    Same interface as VehicleReference.sample: (n, 6) [p m, v m/s], world frame. The
+    duration keeps the peak speed at ``speed_m_s``.
+    """
+
+    start: np.ndarray
+    floor_z_m: float
+    t0_s: float
+    speed_m_s: float = 0.3
+
+    @property
+    def duration_s(self) -> float:
+        drop = max(float(self.start[2]) - self.floor_z_m, 0.0)
+        return max(1.875 * drop / self.speed_m_s, 0.5)
+
+    def sample(self, times: np.ndarray) -> np.ndarray:
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        s = np.clip((times - self.t0_s) / self.duration_s, 0.0, 1.0)
+        shape = s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
+        rate = (30.0 * s * s - 60.0 * s**3 + 30.0 * s**4) / self.duration_s
+        drop = self.floor_z_m - float(self.start[2])
+        out = np.zeros((times.size, 6))
+        out[:, :2] = self.start[:2]
+        out[:, 2] = self.start[2] + drop * shape
+        out[:, 5] = drop * rate
+        return out
+
+
+def on_floor(position_m, velocity_m_s, floor_z_m: float, height_m: float = 0.05) -> bool:
+    """True when a vehicle is within ``height_m`` of the floor and nearly at rest."""
+    return bool(
+        position_m[2] <= floor_z_m + height_m and float(np.linalg.norm(velocity_m_s)) < 0.25
+    )
