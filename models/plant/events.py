@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
+
+import numpy as np
+
+from models.plant.layout import MODE_LEVEL, MODE_OFF, MODE_RATE, Z
+from models.plant.settings import PlantSettings
 
 EventKind = Literal[
     "nan_command",  # a setpoint with a non-finite value: rejected, previous setpoint kept
@@ -27,3 +33,50 @@ class PlantEvent:
     vehicle: str
     kind: EventKind
     detail: str
+
+
+def collision_events(
+    positions: np.ndarray, previous: frozenset, names: Sequence[str], limit_m: float, t_s: float
+) -> tuple[frozenset[tuple[int, int]], list[PlantEvent]]:
+    """Pairs (i < j) closer than limit_m, and a collision event for each new one."""
+    dist = np.linalg.norm(positions[:, None, :] - positions[None, :, :], axis=-1)
+    pairs = frozenset((i, j) for i, j in zip(*np.nonzero(dist < limit_m), strict=True) if i < j)
+    events = []
+    for i, j in sorted(pairs - previous):
+        detail = f"{names[i]} and {names[j]} {dist[i, j]:.3f} m apart"
+        events.append(PlantEvent(t_s, names[i], "collision", detail))
+    return pairs, events
+
+
+def state_change_events(
+    old: np.ndarray, new: np.ndarray, names: Sequence[str], settings: PlantSettings, t_s: float
+) -> list[PlantEvent]:
+    """Floor contacts, tumbles and watchdog transitions between two (N, Z.width) states."""
+    mode, contact, crashed = Z.index("mode"), Z.index("contact"), Z.index("crashed")
+    age = Z.index("age")
+    events = []
+    for i in np.nonzero(new[:, Z.index("event")])[0]:
+        name = names[i]
+        if new[i, contact] > old[i, contact]:
+            speed = new[i, Z.index("impact")]
+            kind = "below_floor" if speed >= settings.events.hard_landing_m_s else "touchdown"
+            events.append(PlantEvent(t_s, name, kind, f"stopped by the floor at {speed:.3f} m/s"))
+        if new[i, crashed] > old[i, crashed]:
+            events.append(PlantEvent(t_s, name, "tumble", "tumble check: motors cut"))
+        before, after = old[i, mode], new[i, mode]
+        if after != before and new[i, crashed] == 0:
+            kind = _mode_event(before, after, new[i, age], settings)
+            if kind:
+                detail = f"last setpoint {new[i, age]:.3f} s ago"
+                events.append(PlantEvent(t_s, name, kind, detail))
+    return events
+
+
+def _mode_event(before: float, after: float, age: float, settings: PlantSettings) -> str:
+    if after == MODE_LEVEL:
+        return "watchdog_level"
+    if after == MODE_OFF and age > settings.firmware.watchdog_off_s:
+        return "watchdog_off"
+    if before == MODE_LEVEL and after == MODE_RATE:
+        return "watchdog_cleared"
+    return ""

@@ -15,8 +15,6 @@ from __future__ import annotations
 import math
 import subprocess
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from functools import cache
 
 import numpy as np
 
@@ -24,7 +22,7 @@ from drivers.radio.setpoint import COUNTS_FULL_SCALE, Setpoint
 from models import params as default_params
 from models.params import Environment
 from models.plant.compiled import BoundFunction, build_aero, build_physics, resolve_backend
-from models.plant.events import PlantEvent
+from models.plant.events import PlantEvent, collision_events, state_change_events
 from models.plant.firmware import receive_setpoint
 from models.plant.interactions import (
     BelowInteraction,
@@ -34,6 +32,7 @@ from models.plant.interactions import (
     TruthDownwash,
 )
 from models.plant.layout import GUST_CHANNELS, MODE_LEVEL, MODE_OFF, MODE_RATE, A, U, Z
+from models.plant.plant_state import PlantState, frozen, segments
 from models.plant.settings import PlantSettings
 from models.plant.vehicle import VehicleSpec
 from models.rotation import quat_from_yaw_np, rotation_np
@@ -43,52 +42,7 @@ _U_FRESH = U.index("fresh")
 _U_PACKET = slice(U["fresh"].start, U["zero"].stop)  # fresh, rates (3), ratio, zero in order
 _BOOT_AGE_S = 1e6  # "no setpoint ever": the watchdog has long expired at boot
 _MODE_NAMES = {MODE_OFF: "off", MODE_RATE: "rate", MODE_LEVEL: "level"}
-
-
-@dataclass(frozen=True)
-class PlantState:
-    """Everything that evolves, in one read-only array; ``step`` returns a new state.
-
-    ``data`` holds, for n vehicles and in this order, ``z`` (n, layout.Z.width: rigid body,
-    rotors, firmware), ``u`` (n, layout.U.width: the pending setpoint and the held user
-    wrench), ``aero`` (n, layout.A.width: the held compiled wrench) and ``gusts`` (n*n*3 pair
-    turbulence); the properties are views. ``rng`` is the random generator's state.
-    """
-
-    step: int
-    t_s: float
-    n: int
-    data: np.ndarray
-    rng: dict
-    collisions: frozenset[tuple[int, int]]
-
-    @property
-    def z(self) -> np.ndarray:
-        return self.data[_segments(self.n)["z"]].reshape(self.n, Z.width)
-
-    @property
-    def u(self) -> np.ndarray:
-        return self.data[_segments(self.n)["u"]].reshape(self.n, U.width)
-
-    @property
-    def aero(self) -> np.ndarray:
-        return self.data[_segments(self.n)["aero"]].reshape(self.n, A.width)
-
-    @property
-    def gusts(self) -> np.ndarray:
-        return self.data[_segments(self.n)["gusts"]]
-
-
-@cache
-def _segments(n: int) -> dict[str, slice]:
-    sizes = {"z": n * Z.width, "u": n * U.width, "aero": n * A.width}
-    sizes["gusts"] = n * n * GUST_CHANNELS
-    out, start = {}, 0
-    for name, size in sizes.items():
-        out[name] = slice(start, start + size)
-        start += size
-    out["all"] = slice(0, start)
-    return out
+__all__ = ["Plant", "PlantState"]
 
 
 class Plant:
@@ -161,7 +115,7 @@ class Plant:
 
     def _bind(self) -> None:
         n, s = len(self.vehicles), self.settings
-        seg = _segments(n)
+        seg = segments(n)
         self._work = np.zeros(seg["all"].stop)  # the state being stepped; z, u, a, g are views
         self._z = self._work[seg["z"]].reshape(n, Z.width)
         self._u = self._work[seg["u"]].reshape(n, U.width)
@@ -224,9 +178,9 @@ class Plant:
                 on_floor = v.initial_position_m[2] <= self.settings.floor.height_m + 1e-9
                 z[i, Z.index("contact")] = float(self.settings.floor.enabled and on_floor)
         rng = np.random.Generator(np.random.PCG64(self.settings.seed))
-        data = np.zeros(_segments(n)["all"].stop)
-        data[_segments(n)["z"]] = z.ravel()
-        return PlantState(0, 0.0, n, _frozen(data), rng.bit_generator.state, frozenset())
+        data = np.zeros(segments(n)["all"].stop)
+        data[segments(n)["z"]] = z.ravel()
+        return PlantState(0, 0.0, n, frozen(data), rng.bit_generator.state, frozenset())
 
     def true_states(self, state: PlantState) -> np.ndarray:
         """(N, 13) true states [p, v, q xyzw, w] in vehicle order (a copy)."""
@@ -293,7 +247,7 @@ class Plant:
         step = state.step + steps
         rng_state = rng.bit_generator.state if self._drew else state.rng
         new = PlantState(
-            step, step * self.dt, state.n, _frozen(self._work.copy()), rng_state, collisions
+            step, step * self.dt, state.n, frozen(self._work.copy()), rng_state, collisions
         )
         self._last = new
         return new, events
@@ -349,45 +303,14 @@ class Plant:
         self._u[:, U["torque"]] = torque
 
     def _collisions(self, t_s: float, previous, events: list):
-        p = self._z[:, Z["x"]][:, POS]
+        positions = self._z[:, Z["x"]][:, POS]
         limit = self.settings.events.collision_distance_m
-        dist = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1)
-        pairs = frozenset((i, j) for i, j in zip(*np.nonzero(dist < limit), strict=True) if i < j)
-        for i, j in sorted(pairs - previous):
-            detail = f"{self.names[i]} and {self.names[j]} {dist[i, j]:.3f} m apart"
-            events.append(PlantEvent(t_s, self.names[i], "collision", detail))
+        pairs, new = collision_events(positions, previous, self.names, limit, t_s)
+        events += new
         return pairs
 
     def _report(self, t_s: float, events: list) -> None:
-        old, new = self._z, self._z_next
-        mode, contact, crashed = Z.index("mode"), Z.index("contact"), Z.index("crashed")
-        for i in np.nonzero(new[:, Z.index("event")])[0]:
-            name = self.names[i]
-            if new[i, contact] > old[i, contact]:
-                speed = new[i, Z.index("impact")]
-                hard = speed >= self.settings.events.hard_landing_m_s
-                kind = "below_floor" if hard else "touchdown"
-                events.append(
-                    PlantEvent(t_s, name, kind, f"stopped by the floor at {speed:.3f} m/s")
-                )
-            if new[i, crashed] > old[i, crashed]:
-                events.append(PlantEvent(t_s, name, "tumble", "tumble check: motors cut"))
-            before, after = old[i, mode], new[i, mode]
-            if after != before and new[i, crashed] == 0:
-                kind = _mode_event(before, after, new[i, Z.index("age")], self.settings)
-                if kind:
-                    age = new[i, Z.index("age")]
-                    events.append(PlantEvent(t_s, name, kind, f"last setpoint {age:.3f} s ago"))
-
-
-def _mode_event(before: float, after: float, age: float, settings: PlantSettings) -> str:
-    if after == MODE_LEVEL:
-        return "watchdog_level"
-    if after == MODE_OFF and age > settings.firmware.watchdog_off_s:
-        return "watchdog_off"
-    if before == MODE_LEVEL and after == MODE_RATE:
-        return "watchdog_cleared"
-    return ""
+        events += state_change_events(self._z, self._z_next, self.names, self.settings, t_s)
 
 
 def _ratio(fast_hz: float, slow_hz: float) -> int:
@@ -395,8 +318,3 @@ def _ratio(fast_hz: float, slow_hz: float) -> int:
     if ratio < 1 or abs(ratio * slow_hz - fast_hz) > 1e-6 * fast_hz:
         raise ValueError(f"{slow_hz} Hz does not divide the physics rate {fast_hz} Hz")
     return ratio
-
-
-def _frozen(arr: np.ndarray) -> np.ndarray:
-    arr.setflags(write=False)
-    return arr
