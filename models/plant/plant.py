@@ -54,7 +54,8 @@ class Plant:
 
     ``aero_function`` and ``physics_function`` are the casadi functions of models.plant.compiled
     (for inspection and tests; ``step`` calls them through bound buffers); ``backend`` is the
-    backend in use ("auto" falls back to "vm" when compiling fails).
+    backend in use ("auto" falls back to "vm" when compiling fails). A Plant holds scratch
+    buffers for stepping: use one Plant per thread.
     """
 
     def __init__(
