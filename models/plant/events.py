@@ -19,6 +19,7 @@ EventKind = Literal[
     "touchdown",  # the floor stopped a body slower than events.hard_landing_m_s (a landing)
     "collision",  # two bodies' centres closer than events.collision_distance_m
     "tumble",  # firmware tumble check: motors cut for good
+    "thrust_locked",  # a setpoint with thrust arrived while thrust is locked: ignored
     "watchdog_level",  # no setpoint for watchdog_level_s: levelling
     "watchdog_off",  # no setpoint for watchdog_off_s: motors off, thrust locked
     "watchdog_cleared",  # a setpoint arrived while levelling: back to rate mode

@@ -5,7 +5,8 @@ Two halves:
 - :func:`receive_setpoint` (numpy side, once per packet): what the RPYT commander does with a
   ``send_setpoint`` packet in rate mode: validation (a non-finite or out-of-range packet is
   rejected and the previous setpoint kept), the sign conventions of
-  drivers.radio.setpoint, the thrust clamp to 60000 counts and the 1000-count floor;
+  drivers.radio.setpoint, the thrust clamp to 60000 counts and the 1000-count floor; a raw
+  thrust of 0 releases the thrust lock right away (the plant applies it on receipt);
 - :func:`firmware_sym` (casadi, fused into the compiled step, runs every physics step, its
   controller part only on controller ticks): the watchdog (no setpoint for 0.5 s: level with
   roll = pitch = 0, yaw rate 0 and the last thrust; 2 s: motors off and thrust locked), the
@@ -137,8 +138,7 @@ def firmware_sym(
     sp_rates = ca.if_else(fresh, u["rates"], z["sp_rates"])
     sp_ratio = ca.if_else(fresh, u["ratio"], z["sp_ratio"])
     age = ca.if_else(fresh, 0.0, z["age"] + dt)
-    locked = ca.fmax(z["locked"], age > fw.watchdog_off_s)
-    locked = ca.if_else(fresh * u["zero"], 0.0, locked)
+    locked = ca.fmax(z["locked"], age > fw.watchdog_off_s)  # unlocking is done on receipt
 
     q, w = z["x"][6:10], z["x"][10:13]
     roll, pitch, yaw = euler_sym(q)

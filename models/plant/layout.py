@@ -62,7 +62,7 @@ U = Layout(
     ("fresh", 1),  # 1 on the step a setpoint arrives
     ("rates", 3),  # its body-rate setpoint [rad/s]
     ("ratio", 1),  # its thrust ratio after the firmware clamp
-    ("zero", 1),  # 1 if its raw thrust was 0 (unlocks the thrust lock)
+    ("lock_warned", 1),  # 1 once a thrust_locked event was reported (until unlocked)
     ("force", 3),  # user interaction force [N], world
     ("torque", 3),  # user interaction torque [N m], world
 )

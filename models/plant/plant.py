@@ -39,7 +39,8 @@ from models.rotation import quat_from_yaw_np, rotation_np
 from models.state import POS, QUAT, VEL
 
 _U_FRESH = U.index("fresh")
-_U_PACKET = slice(U["fresh"].start, U["zero"].stop)  # fresh, rates (3), ratio, zero in order
+_U_PACKET = slice(U["fresh"].start, U["ratio"].stop)  # fresh, rates (3), ratio in this order
+_Z_LOCKED, _U_WARNED = Z.index("locked"), U.index("lock_warned")
 _BOOT_AGE_S = 1e6  # "no setpoint ever": the watchdog has long expired at boot
 _MODE_NAMES = {MODE_OFF: "off", MODE_RATE: "rate", MODE_LEVEL: "level"}
 __all__ = ["Plant", "PlantState"]
@@ -264,7 +265,14 @@ class Plant:
                 events.append(PlantEvent(t_s, name, kind, f"rejected: {got}"))
                 continue
             p, q, r = got.rates_rad_s
-            self._u[i, _U_PACKET] = (1.0, p, q, r, got.thrust_ratio, float(got.zero_thrust))
+            self._u[i, _U_PACKET] = (1.0, p, q, r, got.thrust_ratio)
+            if got.zero_thrust:
+                self._z[i, _Z_LOCKED] = 0.0
+                self._u[i, _U_WARNED] = 0.0
+            elif self._z[i, _Z_LOCKED] and not self._u[i, _U_WARNED]:
+                self._u[i, _U_WARNED] = 1.0
+                detail = "thrust ignored until a setpoint with thrust 0 (boot or watchdog stop)"
+                events.append(PlantEvent(t_s, name, "thrust_locked", detail))
 
     def _aero_tick(self, rng, t_s: float, collisions, events: list):
         if self.settings.turbulence.enabled:

@@ -130,11 +130,21 @@ def test_yaw_rate_is_integrated_into_a_yaw_setpoint(single):
 def test_thrust_is_locked_until_a_zero_thrust_setpoint_arrives():
     plant = make_plant([(0.0, 0.0, 0.0)])
     state = plant.initial_state()
-    state, _, trace = fly(plant, state, hover(thrust=0.45), 0.5)
+    state, events, trace = fly(plant, state, hover(thrust=0.45), 0.5)
     assert plant.rotor_thrusts(state).max() == 0.0 and trace[:, 0, 2].max() == 0.0
+    assert [e.kind for e in events] == ["thrust_locked"]  # reported once, not per packet
     state, _, _ = fly(plant, state, Setpoint(0.0, 0.0, 0.0, 0), 0.01)
-    state, _, trace = fly(plant, state, hover(thrust=0.45), 0.5)
-    assert trace[-1, 0, 2] > 0.2  # took off
+    state, events, trace = fly(plant, state, hover(thrust=0.45), 0.5)
+    assert trace[-1, 0, 2] > 0.2 and events == []  # took off
+
+
+def test_a_zero_thrust_packet_unlocks_even_if_another_arrives_before_the_next_tick():
+    plant = make_plant([(0.0, 0.0, 0.0)])
+    state = plant.initial_state()
+    state, _ = plant.step(state, {"cf1": Setpoint(0.0, 0.0, 0.0, 0)}, state.t_s)
+    state, events = plant.step(state, {"cf1": hover(thrust=0.45)}, 0.3)
+    assert events == [] and plant.firmware_mode(state, "cf1") == "rate"
+    assert plant.true_state(state, "cf1")[2] > 0.05
 
 
 def test_watchdog_levels_then_cuts_the_motors_and_relocks_thrust(single):
