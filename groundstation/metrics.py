@@ -32,8 +32,9 @@ class TimingMetrics:
     statuses: dict[str, int] = field(default_factory=dict)
 
 
-def tracking(times: np.ndarray, positions: np.ndarray, references: np.ndarray,
-             window: tuple[float, float]) -> TrackingMetrics:
+def tracking(
+    times: np.ndarray, positions: np.ndarray, references: np.ndarray, window: tuple[float, float]
+) -> TrackingMetrics:
     """RMSE and z_max of positions (n, 3) against references (n, 3) inside a time window."""
     mask = (times >= window[0]) & (times <= window[1])
     if not np.any(mask):
@@ -55,6 +56,11 @@ def timing(solve_ms: np.ndarray, period_ms: float, statuses: list[str]) -> Timin
     counts: dict[str, int] = {}
     for s in statuses:
         counts[s] = counts.get(s, 0) + 1
-    return TimingMetrics(float(np.median(solve_ms)), float(np.percentile(solve_ms, 99)),
-                         float(np.max(solve_ms)), int(np.sum(solve_ms > period_ms)),
-                         int(solve_ms.size), counts)
+    return TimingMetrics(
+        float(np.median(solve_ms)),
+        float(np.percentile(solve_ms, 99)),
+        float(np.max(solve_ms)),
+        int(np.sum(solve_ms > period_ms)),
+        int(solve_ms.size),
+        counts,
+    )

@@ -235,7 +235,7 @@ class Bus:
         for sock in self._sockets:
             sock.close()
         self._sockets.clear()
-        if self._own_context:
+        if self._own_context and not self.context.closed:
             self.context.term()
 
 

@@ -82,8 +82,9 @@ class FormationConfig:
 class TrajectorySettings:
     """The ``[trajectory]`` table: take off, settle in the slots, traverse, hold, land.
 
-    The traverse lasts ``traverse_s = |traverse_m| / speed_m_s`` for the whole team; an entry
-    of ``traverse_override`` changes that vehicle's displacement over the same duration.
+    The traverse cruises at speed_m_s with smoothstep velocity ramps of ``ramp_s`` at both
+    ends, so it lasts ``traverse_s = |traverse_m| / speed_m_s + ramp_s`` for the whole team; an
+    entry of ``traverse_override`` changes that vehicle's displacement over the same duration.
     """
 
     takeoff_s: float = bounded(gt=0.0, le=60.0, doc="pad to slot, s")
@@ -93,11 +94,12 @@ class TrajectorySettings:
     hold_end_s: float = bounded(ge=0.0, le=600.0, doc="hover at the end of the traverse, s")
     land_s: float = bounded(gt=0.0, le=60.0, doc="end slot to the floor, s")
     traverse_override: dict[str, Vec] = _position({}, doc="vehicle -> own displacement, m")
+    ramp_s: float = bounded(0.5, gt=0.0, le=10.0, doc="speed-up and slow-down of the traverse, s")
 
     @property
     def traverse_s(self) -> float:
         """Duration of the traverse [s]."""
-        return math.dist(self.traverse_m, (0.0, 0.0, 0.0)) / self.speed_m_s
+        return math.dist(self.traverse_m, (0.0, 0.0, 0.0)) / self.speed_m_s + self.ramp_s
 
     @property
     def duration_s(self) -> float:

@@ -35,7 +35,6 @@ class ControllerState:
     plan: MpcPlan | None
     l1: L1State | None
     last_u: np.ndarray  # the command sent at the previous step [N, rad/s]
-    last_l1_t_s: float = -np.inf
 
 
 @dataclass(frozen=True)
@@ -86,8 +85,7 @@ class VehicleController:
         self.layout = self.builder.layout
         self.l1 = None
         if settings.uses_l1:
-            period = settings.l1.period_s or command_period_s
-            self.l1 = L1Adaptation(settings.l1, mass_kg, gravity, period)
+            self.l1 = L1Adaptation(settings.l1, mass_kg, gravity, settings.l1.max_period_s)
 
     def initial_state(self) -> ControllerState:
         hover = np.r_[self.mass * self.gravity, 0.0, 0.0, 0.0]
@@ -109,28 +107,25 @@ class VehicleController:
         reference: np.ndarray,
         yaw_rad: float = 0.0,
         deadline_ms: float = np.inf,
+        measured_t_s: float | None = None,
     ) -> tuple[ControllerState, ControlOutput]:
-        """One control step at t_s. ``reference`` is (N+1, 6) [p, v] at t_s + k step_s."""
+        """One control step at t_s. ``reference`` is (N+1, 6) [p, v] at t_s + k step_s;
+        ``measured_t_s`` is when ``own`` was measured (default t_s): the L1 module adapts
+        once per new measurement."""
         own = np.asarray(own, dtype=float)
         rows = self.neighbour_rows(own, neighbours)
-        l1_state, last_l1 = state.l1, state.last_l1_t_s
-        adapting = (
-            self.l1 is not None
-            and bool(np.all(np.isfinite(own)))
-            and t_s - last_l1 >= self.l1.period - 1e-9
-        )
-        if adapting:
-            l1_state = self.l1.adapt(l1_state, own[VEL])
+        l1_state = state.l1
+        t_meas = t_s if measured_t_s is None else measured_t_s
+        fresh = self.l1 is not None and bool(np.all(np.isfinite(own))) and t_meas > l1_state.t_s
+        if fresh:
+            body_z = np.array(body_z_components(tuple(own[QUAT])))
+            l1_state = self.l1.update(l1_state, t_meas, own[VEL], body_z, float(state.last_u[0]))
         a_sigma = l1_state.disturbance_estimate if l1_state is not None else np.zeros(3)
 
         params = self.layout.pack(reference, yaw_rad, a_sigma, rows)
         result = self.mpc.solve(state.plan, own, params, t_s, deadline_ms)
-        if adapting:
-            body_z = np.array(body_z_components(tuple(own[QUAT])))
-            l1_state = self.l1.predict(
-                l1_state, own[VEL], body_z, float(result.u[0]), result.a_model
-            )
-            last_l1 = t_s
+        if fresh:
+            l1_state = self.l1.with_model(l1_state, result.a_model)
         out = ControlOutput(
             result.u,
             result.status,
@@ -140,4 +135,4 @@ class VehicleController:
             a_sigma,
             result.plan,
         )
-        return ControllerState(result.plan, l1_state, result.u, last_l1), out
+        return ControllerState(result.plan, l1_state, result.u), out

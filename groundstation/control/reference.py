@@ -88,40 +88,42 @@ class VehicleReference:
         return "done"
 
     def sample(self, times: np.ndarray) -> np.ndarray:
-        """Positions and velocities (n, 6) at times (n,) [s]."""
-        times = np.atleast_1d(np.asarray(times, dtype=float))
-        return np.stack([self._at(float(t)) for t in times])
-
-    def _at(self, t: float) -> np.ndarray:
+        """Positions and velocities (n, 6) at times (n,) [s], vectorised over the times."""
+        t = np.atleast_1d(np.asarray(times, dtype=float))
         ph = self.phase_times
         climb_top = np.r_[self.pad[:2], self.start[2]]
         above_spot = np.r_[self.landing_spot[:2], self.end[2]]
         half_up, half_down = 0.5 * self.takeoff_s, 0.5 * self.land_s
-        if t < half_up:
-            return _min_jerk(self.pad, climb_top, max(t, 0.0), half_up)
-        if t < ph["takeoff"][1]:
-            return _min_jerk(climb_top, self.start, t - half_up, half_up)
-        if t < ph["settle"][1]:
-            return _hold(self.start)
-        if t < ph["traverse"][1]:
-            return self._traverse_at(t - ph["traverse"][0])
-        if t < ph["hold"][1]:
-            return _hold(self.end)
         t_land = t - ph["land"][0]
-        if t_land < half_down:
-            return _min_jerk(self.end, above_spot, t_land, half_down)
-        return _min_jerk(
-            above_spot, self.landing_spot, min(t_land - half_down, half_down), half_down
-        )
+        segments = [
+            (t < half_up, lambda: _min_jerk(self.pad, climb_top, t, half_up)),
+            (t < ph["takeoff"][1], lambda: _min_jerk(climb_top, self.start, t - half_up, half_up)),
+            (t < ph["settle"][1], lambda: _hold(self.start, t)),
+            (t < ph["traverse"][1], lambda: self._traverse(t - ph["traverse"][0])),
+            (t < ph["hold"][1], lambda: _hold(self.end, t)),
+            (t_land < half_down, lambda: _min_jerk(self.end, above_spot, t_land, half_down)),
+            (
+                np.ones_like(t, dtype=bool),
+                lambda: _min_jerk(above_spot, self.landing_spot, t_land - half_down, half_down),
+            ),
+        ]
+        out = np.empty((t.size, 6))
+        todo = np.ones(t.size, dtype=bool)
+        for mask, value in segments:
+            take = todo & mask
+            if np.any(take):
+                out[take] = value()[take]
+                todo &= ~take
+        return out
 
-    def _traverse_at(self, tau: float) -> np.ndarray:
+    def _traverse(self, tau: np.ndarray) -> np.ndarray:
         length = float(np.linalg.norm(self.traverse))
         if length == 0.0:
-            return _hold(self.start)
+            return _hold(self.start, tau)
         direction = self.traverse / length
         speed = length / (self.traverse_s - self.ramp_s)
         s, v = _ramped_distance(tau, self.traverse_s, self.ramp_s, speed)
-        return np.r_[self.start + s * direction, v * direction]
+        return np.hstack([self.start + s[:, None] * direction, v[:, None] * direction])
 
     def check(self, limits: Limits) -> None:
         """Raise PlanError when a phase asks more than the limits."""
@@ -156,37 +158,37 @@ class VehicleReference:
             )
 
 
-def _hold(p: np.ndarray) -> np.ndarray:
-    return np.r_[p, 0.0, 0.0, 0.0]
+def _hold(p: np.ndarray, t: np.ndarray) -> np.ndarray:
+    return np.hstack([np.tile(p, (t.size, 1)), np.zeros((t.size, 3))])
 
 
-def _min_jerk(p0: np.ndarray, p1: np.ndarray, t: float, duration: float) -> np.ndarray:
-    s = min(max(t / duration, 0.0), 1.0)
+def _min_jerk(p0: np.ndarray, p1: np.ndarray, t: np.ndarray, duration: float) -> np.ndarray:
+    s = np.clip(t / duration, 0.0, 1.0)[:, None]
     shape = s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
     rate = (30.0 * s * s - 60.0 * s**3 + 30.0 * s**4) / duration
-    return np.r_[p0 + (p1 - p0) * shape, (p1 - p0) * rate]
+    return np.hstack([p0 + (p1 - p0) * shape, (p1 - p0) * rate])
 
 
-def _ramped_distance(tau: float, total: float, ramp: float, speed: float) -> tuple[float, float]:
+def _ramped_distance(tau, total: float, ramp: float, speed: float):
     """Distance and speed at tau of a cruise at ``speed`` with smoothstep ramps of ``ramp``."""
-    tau = min(max(tau, 0.0), total)
+    tau = np.clip(tau, 0.0, total)
+    u_up = np.clip(tau / ramp, 0.0, 1.0)
+    u_down = np.clip((total - tau) / ramp, 0.0, 1.0)
+    up_s = speed * ramp * (u_up**3 - 0.5 * u_up**4)
+    down_s = speed * (total - ramp) - speed * ramp * (u_down**3 - 0.5 * u_down**4)
+    cruise_s = speed * (tau - 0.5 * ramp)
+    s = np.where(tau < ramp, up_s, np.where(tau <= total - ramp, cruise_s, down_s))
+    v = speed * np.where(
+        tau < ramp,
+        u_up * u_up * (3 - 2 * u_up),
+        np.where(tau <= total - ramp, 1.0, u_down * u_down * (3 - 2 * u_down)),
+    )
+    return s, v
 
-    def up(t: float) -> tuple[float, float]:
-        u = t / ramp
-        return speed * ramp * (u**3 - 0.5 * u**4), speed * u * u * (3.0 - 2.0 * u)
 
-    if tau < ramp:
-        return up(tau)
-    if tau <= total - ramp:
-        return speed * (tau - 0.5 * ramp), speed
-    s_back, v_back = up(total - tau)
-    return speed * (total - ramp) - s_back, v_back
-
-
-def team_references(config, ramp_s: float = 0.5) -> dict[str, VehicleReference]:
+def team_references(config) -> dict[str, VehicleReference]:
     """One reference per vehicle of a FlightConfig (groundstation.config)."""
     traj = config.trajectory
-    duration = float(np.linalg.norm(np.asarray(traj.traverse_m))) / traj.speed_m_s + ramp_s
     return {
         name: VehicleReference(
             vehicle=name,
@@ -195,10 +197,10 @@ def team_references(config, ramp_s: float = 0.5) -> dict[str, VehicleReference]:
             traverse=np.asarray(config.traverse_of(name), dtype=float),
             takeoff_s=traj.takeoff_s,
             settle_s=traj.settle_s,
-            traverse_s=duration,
+            traverse_s=traj.traverse_s,
             hold_s=traj.hold_end_s,
             land_s=traj.land_s,
-            ramp_s=ramp_s,
+            ramp_s=traj.ramp_s,
         )
         for name in config.vehicle_names
     }

@@ -16,13 +16,18 @@ class L1Settings:
     """The L1 adaptive module (paper eqs. 4-6) on the velocity predictor.
 
     ``a_diag`` is the diagonal of the Hurwitz matrix A [1/s] (negative), ``cutoff_rad_s`` the
-    low-pass cut-off alpha [rad/s], ``period_s`` the adaptation period T (0: the controller's
-    command period), ``max_accel_m_s2`` a bound on each component of the estimate.
+    low-pass cut-off alpha [rad/s]; the adaptation period T is the time between velocity
+    measurements, and a gap longer than ``max_period_s`` restarts the predictor;
+    ``max_accel_m_s2`` bounds each component of the estimate; ``thrust_lag_s`` is the time
+    constant of the thrust response the predictor assumes (0: the command itself, as eq. 4;
+    default: the 0.05 s motor time constant of models/params plus ~10 ms of radio and mocap
+    delay).
     """
 
     a_diag: tuple[float, ...] = bounded((-5.0, -5.0, -5.0), lt=0.0, length=3)
     cutoff_rad_s: float = bounded(8.0, gt=0.0, le=500.0)
-    period_s: float = bounded(0.0, ge=0.0, le=0.1)
+    max_period_s: float = bounded(0.1, gt=0.0, le=1.0)
+    thrust_lag_s: float = bounded(0.06, ge=0.0, le=1.0)
     max_accel_m_s2: float = bounded(6.0, gt=0.0)
 
 

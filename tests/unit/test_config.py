@@ -48,9 +48,9 @@ def test_tight_istack_is_the_papers_setup():
     assert cfg.radio_of("cf3") == "radio_b"
     assert cfg.radios["radio_b"].command_rate_hz == 200.0
     assert {c.variant for c in cfg.controllers.values()} == {"l1_knode_dw_mpc"}
-    assert cfg.trajectory.traverse_s == pytest.approx(5.0)
+    assert cfg.trajectory.traverse_s == pytest.approx(5.0 + 0.5)  # 2 m at 0.4 m/s + ramps
     assert cfg.end_position("cf3") == pytest.approx((2.0, 0.0, 0.8))
-    assert cfg.trajectory.duration_s == pytest.approx(3 + 3 + 5 + 2 + 3)
+    assert cfg.trajectory.duration_s == pytest.approx(4 + 3 + 5.5 + 2 + 4)
     assert cfg.mocap.source == "mock" and cfg.mocap.rate_hz == 120.0
     assert all(r.link == "mock" for r in cfg.radios.values())
 

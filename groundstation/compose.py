@@ -1,0 +1,95 @@
+"""Composition from a FlightConfig: controllers, their residuals, the simulated world.
+
+The one place that turns validated config into the objects the simulator and the processes
+run, so both build them the same way.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+
+from drivers.radio.setpoint import ThrustCalibration as PlantCalibration
+from groundstation.control.controller import VehicleController
+from groundstation.control.reference import Limits, VehicleReference, team_references
+from models import knode
+from models import params as model_params
+from models.plant.plant import Plant
+from models.plant.vehicle import VehicleSpec
+
+
+class SetupError(ValueError):
+    """A flight setup that validated as config but cannot be flown (one clear message)."""
+
+
+@cache
+def _residual(path: str) -> knode.KnodeResidual:
+    return knode.load_knode(path)
+
+
+def residual_for(config, vehicle: str) -> knode.KnodeResidual | None:
+    """The KNODE-DW residual a vehicle's controller needs (None for the other variants)."""
+    settings = config.controller_for(vehicle)
+    if settings.downwash_model != "knode_dw":
+        return None
+    path = Path(settings.knode_model) if settings.knode_model else knode.default_model_path()
+    if not path.with_suffix(".npz").exists():
+        raise SetupError(
+            f"{vehicle}: variant {settings.variant} needs a KNODE-DW model, and "
+            f"{path} does not exist (train one with python -m tools.train_knode, "
+            f"or set controllers.{vehicle}.knode_model)"
+        )
+    try:
+        return _residual(str(path))
+    except knode.KnodeModelError as exc:
+        raise SetupError(f"{vehicle}: {exc}") from None
+
+
+def command_period_s(config, vehicle: str) -> float:
+    return 1.0 / config.radios[config.radio_of(vehicle)].command_rate_hz
+
+
+def build_controller(config, vehicle: str, compile_code: bool = True) -> VehicleController:
+    """The controller of one vehicle as its config says."""
+    return VehicleController(
+        vehicle,
+        config.controller_for(vehicle),
+        config.vehicles[vehicle].mass_kg,
+        command_period_s(config, vehicle),
+        residual=residual_for(config, vehicle),
+        compile_code=compile_code,
+    )
+
+
+def references(config, limits: Limits | None = None) -> dict[str, VehicleReference]:
+    """Per-vehicle references, checked against the limits (SetupError when unreachable)."""
+    refs = team_references(config)
+    for ref in refs.values():
+        try:
+            ref.check(limits or Limits())
+        except ValueError as exc:
+            raise SetupError(str(exc)) from None
+    return refs
+
+
+def plant_vehicles(config) -> list[VehicleSpec]:
+    """The simulated vehicles: the config's mass on the stock parameters, on their pads."""
+    base = model_params.crazyflie()
+    specs = []
+    for name in config.vehicle_names:
+        vc = config.vehicles[name]
+        cal = PlantCalibration(
+            vc.thrust.firmware, vc.thrust.max_thrust_per_motor_n, vc.thrust.battery_compensated
+        )
+        specs.append(
+            VehicleSpec(name, base.with_mass(vc.mass_kg), cal, tuple(float(c) for c in vc.pad_m))
+        )
+    return specs
+
+
+def build_plant(config, seed: int | None = None) -> Plant:
+    """The simulated world of a flight setup; ``seed`` overrides the config's."""
+    from dataclasses import replace
+
+    settings = config.plant if seed is None else replace(config.plant, seed=seed)
+    return Plant(settings, plant_vehicles(config))
