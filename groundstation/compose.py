@@ -6,6 +6,7 @@ run, so both build them the same way.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import cache
 from pathlib import Path
 
@@ -87,9 +88,12 @@ def plant_vehicles(config) -> list[VehicleSpec]:
     return specs
 
 
-def build_plant(config, seed: int | None = None) -> Plant:
-    """The simulated world of a flight setup; ``seed`` overrides the config's."""
-    from dataclasses import replace
-
+def build_plant(config, seed: int | None = None, extra_interactions=()) -> Plant:
+    """The simulated world of a flight setup; ``seed`` overrides the config's, and
+    ``extra_interactions`` (InteractionModel) act on top of the built-in aerodynamics."""
     settings = config.plant if seed is None else replace(config.plant, seed=seed)
-    return Plant(settings, plant_vehicles(config))
+    vehicles = plant_vehicles(config)
+    if not extra_interactions:
+        return Plant(settings, vehicles)
+    builtin = Plant(settings, vehicles).default_interactions()
+    return Plant(settings, vehicles, [*builtin, *extra_interactions])

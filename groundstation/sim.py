@@ -50,6 +50,7 @@ class SimResult:
     wall_s: float = 0.0
     log_dir: Path | None = None
     traces: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    phase_times: dict[str, dict[str, tuple[float, float]]] = field(default_factory=dict)
 
 
 @dataclass
@@ -76,11 +77,15 @@ def simulate(
     log_dir: Path | None = None,
     compile_code: bool = True,
     progress: Callable[[float, float], None] | None = None,
+    extra_interactions=(),
 ) -> SimResult:
-    """Fly the config's flight in the mock plant and return per-vehicle metrics."""
+    """Fly the config's flight in the mock plant and return per-vehicle metrics.
+
+    ``extra_interactions`` are InteractionModels added to the plant's own aerodynamics (e.g.
+    an unknown force for a test)."""
     wall0 = time.perf_counter()
     refs = compose.references(config)
-    plant = compose.build_plant(config, seed)
+    plant = compose.build_plant(config, seed, extra_interactions)
     names = list(config.vehicle_names)
     sensor = MocapSensor(config.plant.mocap, names, seed=seed)
     estimator = VelocityEstimator(config.plant.mocap.velocity_cutoff_hz)
@@ -271,7 +276,8 @@ def _result(config, team, truth_t, truth_x, events, duration, wall_s, log_dir) -
             "reference_m": ref[:, :3],
             "state": truth_x[:, i, :NX],
         }
-    return SimResult(vehicles, events, duration, wall_s, log_dir, traces)
+    phases = {n: team[n].reference.phase_times for n in names}
+    return SimResult(vehicles, events, duration, wall_s, log_dir, traces, phases)
 
 
 def _named(event, names: list[str]) -> list[str]:

@@ -145,7 +145,8 @@ class VehicleReference:
                     f"{speed:.2f} m/s and {accel:.2f} m/s^2 (limits {limits.max_speed_m_s} m/s, "
                     f"{limits.max_accel_m_s2} m/s^2)"
                 )
-        cruise = np.linalg.norm(self.traverse) / (self.traverse_s - self.ramp_s)
+        length = float(np.linalg.norm(self.traverse))
+        cruise = length / (self.traverse_s - self.ramp_s) if length > 0.0 else 0.0
         if cruise > limits.max_speed_m_s:
             raise PlanError(
                 f"{self.vehicle}: traverse at {cruise:.2f} m/s exceeds {limits.max_speed_m_s} m/s"
