@@ -62,9 +62,10 @@ def jet_speed(z, r, p: DownwashParams):
     return centre / (spread * spread)
 
 
-def drag_pressure(z, r, v_axial, p: DownwashParams):
-    """Drag per unit disc area along e3 [N/m^2] at a point of the lower disc."""
-    v_rel = jet_speed(z, r, p) - v_axial
+def drag_pressure(z, r, v_axial, p: DownwashParams, jet_scale=1.0):
+    """Drag per unit disc area along e3 [N/m^2] at a point of the lower disc; ``jet_scale``
+    multiplies the jet speed (1 for a hovering source)."""
+    v_rel = jet_scale * jet_speed(z, r, p) - v_axial
     return (
         0.5
         * p.air_density_kg_m3

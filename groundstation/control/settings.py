@@ -54,7 +54,7 @@ class ControllerSettings:
     max_iterations: int = bounded(20, ge=1, le=500)
     tolerance: float = bounded(1e-6, gt=0.0)
     thrust_min_n: float = bounded(0.0, ge=0.0)
-    thrust_max_n: float = bounded(0.68, gt=0.0)
+    thrust_max_n: float = bounded(0.62, gt=0.0)
     rate_max_rad_s: tuple[float, ...] = bounded((6.0, 6.0, 3.0), gt=0.0, length=3)
     max_neighbours: int = bounded(2, ge=0, le=8)
     downwash_set: Literal["controller", "hardware", "truth"] = "controller"

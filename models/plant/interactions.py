@@ -21,7 +21,7 @@ from typing import Protocol, runtime_checkable
 import casadi as ca
 import numpy as np
 
-from models.downwash import disc_quadrature, gate, jet_speed, smoothstep
+from models.downwash import disc_quadrature, drag_pressure, gate, smoothstep
 from models.params import DownwashParams, Environment, VehicleParams
 from models.plant.settings import BelowInteractionSettings, GroundEffectSettings
 
@@ -183,20 +183,18 @@ class TruthDownwash(CompiledInteraction):
         v_axial = ca.dot(target.v, e3)
         scale = 1.0
         if self.scale_with_thrust:
-            scale = ca.sqrt(_relu(other.thrust) / (other.params.mass_kg * self.gravity))
+            # Capped at hover: a source pushing harder than its weight is re-accelerating the
+            # jet of the vehicles above it, whose momentum their own jets already carry
+            # (momentum flux below a stack ~ the stack's weight); uncapped, a stack's jets
+            # would be counted twice.
+            hover = other.params.mass_kg * self.gravity
+            scale = ca.sqrt(ca.fmin(_relu(other.thrust) / hover, 1.0))
         pts, weights = disc_quadrature(p.quadrature, p.disc_radius_m)
         total, moment_a, moment_b = 0.0, 0.0, 0.0
         for (oa, ob), wk in zip(pts, weights, strict=True):
             ra, rb = xa + float(oa), xb + float(ob)
             r = ca.sqrt(ra * ra + rb * rb + p.gates.smoothing_m**2)
-            v_rel = scale * jet_speed(z, r, p) - v_axial
-            pressure = (
-                0.5
-                * p.air_density_kg_m3
-                * p.drag.drag_coefficient
-                * v_rel
-                * ca.sqrt(v_rel * v_rel + _SPEED_EPS**2)
-            )
+            pressure = drag_pressure(z, r, v_axial, p, scale)
             total += float(wk) * pressure
             moment_a += float(wk * oa) * pressure
             moment_b += float(wk * ob) * pressure

@@ -68,8 +68,10 @@ class BodyDragSettings:
 class DownwashSettings:
     """Truth downwash: models.downwash physics with one constant set.
 
-    ``scale_with_thrust`` scales the source's jet speed by sqrt(T / (m g)) (momentum theory),
-    so that a vehicle with its motors off blows nothing; at hover it is the published model.
+    ``scale_with_thrust`` scales the source's jet speed by sqrt(min(T / (m g), 1)) (momentum
+    theory), so that a vehicle with its motors off blows nothing; at and above hover it is the
+    published model (the cap keeps a stack's momentum from being counted twice: a centre
+    vehicle thrusting more than its weight re-accelerates the top vehicle's jet).
     """
 
     enabled: bool = True

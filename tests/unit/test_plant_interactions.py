@@ -63,9 +63,12 @@ def test_a_source_with_motors_off_blows_nothing():
     pos = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.7]])
     on, _ = dw.wrench(pos, np.zeros((2, 3)), LEVEL, np.array([WEIGHT, WEIGHT]), 0.0)
     off, _ = dw.wrench(pos, np.zeros((2, 3)), LEVEL, np.array([0.0, WEIGHT]), 0.0)
+    half, _ = dw.wrench(pos, np.zeros((2, 3)), LEVEL, np.array([0.5 * WEIGHT, WEIGHT]), 0.0)
     strong, _ = dw.wrench(pos, np.zeros((2, 3)), LEVEL, np.array([2 * WEIGHT, WEIGHT]), 0.0)
     assert on[1, 2] < 0.0 and off[1, 2] == 0.0
-    assert strong[1, 2] == pytest.approx(2.0 * on[1, 2], rel=0.02)  # V^2 ~ T
+    assert half[1, 2] == pytest.approx(0.5 * on[1, 2], rel=0.02)  # V^2 ~ T below hover
+    # above hover the jet is capped: a stack's momentum is not counted twice
+    assert strong[1, 2] == pytest.approx(on[1, 2], rel=1e-9)
 
 
 def test_a_vehicle_below_sucks_the_one_above_down_and_the_effect_decays_fast():
