@@ -36,6 +36,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--dt", type=float, default=None, dest="sample_period_s",
                    help="resampling period [s] (default: each log's own)")  # fmt: skip
     p.add_argument("--source", default=None, help="state source: plant, mocap, ...")
+    p.add_argument("--motor-tau", type=float, default=None, dest="motor_time_constant_s",
+                   help="motor lag of the applied thrust [s] (0: none)")  # fmt: skip
+    p.add_argument("--latency", type=float, default=None, dest="command_latency_s",
+                   help="logged command to motors [s]")  # fmt: skip
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
 

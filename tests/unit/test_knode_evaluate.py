@@ -6,6 +6,7 @@ import pytest
 pytest.importorskip("torch")
 
 from models.knode import architecture, init_residual  # noqa: E402
+from tools.knode.dataset import ActuatorModel  # noqa: E402
 from tools.knode.evaluate import evaluate  # noqa: E402
 from tools.knode.plots import plot_fit  # noqa: E402
 from tools.knode.synthetic import synthesise_flight  # noqa: E402
@@ -21,7 +22,8 @@ def controller_world_flight(tmp_path_factory):
 
 def test_exact_model_scores_near_zero_and_nominal_does_not(controller_world_flight):
     zero = init_residual(architecture("hardware"), 0)  # adds nothing: KNODE-DW == DW
-    res = evaluate([controller_world_flight], zero, steps=10, step_s=0.05)["all"]
+    exact = ActuatorModel()  # the synthetic world applies commands without lag
+    res = evaluate([controller_world_flight], zero, 10, 0.05, actuator=exact)["all"]
     assert res["dw"]["one_step_vdot_rmse"] < 1e-6
     assert res["nominal"]["one_step_vdot_rmse"] > 0.3
     assert res["knode_dw"]["one_step_vdot_rmse"] == res["dw"]["one_step_vdot_rmse"]

@@ -9,7 +9,7 @@ torch = pytest.importorskip("torch")
 
 from models.flightlog import FlightLogWriter, read_flight_log  # noqa: E402
 from models.knode import load_knode, save_knode  # noqa: E402
-from tools.knode.dataset import flight_samples, resample_flight  # noqa: E402
+from tools.knode.dataset import ActuatorModel, flight_samples, resample_flight  # noqa: E402
 from tools.knode.settings import TrainSettings  # noqa: E402
 from tools.knode.synthetic import synthesise_flight  # noqa: E402
 from tools.knode.trainer import split_by_flight, train  # noqa: E402
@@ -23,7 +23,7 @@ def test_resampling_interpolates_states_and_averages_held_commands(tmp_path):
             w.append_state(0.1 * k, "b", [0.1 * k, 0, 1.3], [1, 0, 0], [0, 0, 0, 1])
         for k in range(21):  # commands every 0.05 s: thrust 0.3 then 0.4 alternately
             w.append_command(0.05 * k, "a", 0.3 if k % 2 == 0 else 0.4, [0, 0, 0.1 * k])
-    tracks = resample_flight(read_flight_log(tmp_path), dt=0.1)
+    tracks = resample_flight(read_flight_log(tmp_path), dt=0.1, actuator=ActuatorModel())
     a = tracks["a"]
     np.testing.assert_allclose(a.x[:, 0], 0.1 * np.arange(11), atol=1e-12)
     np.testing.assert_allclose(np.abs(a.x[:, 9]), 1.0, atol=1e-12)  # sign-aligned, unit
@@ -44,7 +44,7 @@ def test_gaps_make_samples_invalid(tmp_path):
 
 def test_samples_only_where_the_pair_gate_is_open(tmp_path):
     d = synthesise_flight(tmp_path / "f", "static_top", 0.3, duration_s=1.0, physics_step_s=0.01)
-    s = flight_samples(read_flight_log(d), dt=0.01)
+    s = flight_samples(read_flight_log(d), dt=0.01, actuator=ActuatorModel())
     assert len(s) > 50
     assert np.all(s.x0[:, 2] < s.top_p[:, 0, 2])  # only the lower vehicle learns
     np.testing.assert_allclose(s.x1[:-1, :3], s.x0[1:, :3])
@@ -71,7 +71,9 @@ def flights(tmp_path_factory):
 
 @pytest.mark.slow
 def test_training_beats_dw_and_is_reproducible(flights, tmp_path):
-    settings = TrainSettings(epochs=15, learning_rate=2e-2, batch_size=1024, seed=3)
+    # the synthetic world applies commands exactly: no motor lag in the input model
+    settings = TrainSettings(epochs=15, learning_rate=2e-2, batch_size=1024, seed=3,
+                             motor_time_constant_s=0.0)  # fmt: skip
     model, meta = train(flights[:2], flights[2:], settings, progress=False)
     one = meta["metrics"]["one_step"]["validation"]
     assert one["knode_dw"]["vdot_rmse_m_s2"] < 0.7 * one["dw"]["vdot_rmse_m_s2"]
@@ -101,3 +103,15 @@ def test_torque_branch_needs_13_state_data(tmp_path):
     settings = TrainSettings(arch="simulation", epochs=1)
     with pytest.raises(ValueError, match="13-state"):
         train([tmp_path / "f0"], [tmp_path / "f1"], settings, progress=False)
+
+
+def test_the_actuator_model_delays_and_lags_the_thrust():
+    tu = np.array([0.0, 1.0, 2.0])
+    u = np.array([[0.2, 0, 0, 0], [0.4, 1, 0, 0], [0.4, 1, 0, 0]])
+    t, applied = ActuatorModel(latency_s=0.01, motor_time_constant_s=0.05).applied(tu, u)
+    after = t >= 1.01
+    lag = t[after] - 1.01
+    want = 0.4 - 0.2 * np.exp(-lag / 0.05)
+    np.testing.assert_allclose(applied[after, 0][5:500], want[5:500], atol=2e-3)
+    assert np.all(applied[(t > 1.0) & (t < 1.01), 1] == 0)  # rates only delayed
+    assert np.all(applied[t > 1.011, 1] == 1)

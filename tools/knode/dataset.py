@@ -3,9 +3,13 @@
 Every vehicle's states are resampled to a common grid of period dt (linear interpolation of
 position, velocity and body rates; normalised linear interpolation of the sign-aligned
 quaternion; grid points further than ``max_gap_s`` from a logged state are invalid). The
-command of an interval [t_k, t_k+1] is the time average of the logged commands held from
-their time stamps (zero-order hold), which is exact for the piecewise-constant input an RK4
-step of length dt assumes when commands are slower than dt and the best constant otherwise.
+input of an interval [t_k, t_k+1] is the time average of what the vehicle applied of the
+logged commands (held from their time stamps; by default the thrust through the first-order
+motor lag of the vehicle parameters, see :class:`ActuatorModel`), which is exact for the
+piecewise-constant input an RK4 step assumes when the input is slower than dt and the best
+constant otherwise. Without the motor lag the closed loop makes the logged thrust lead the
+applied thrust, and a residual fitted to one-step errors learns a destabilising dependence on
+the vertical velocity instead of the downwash.
 
 A sample is (x_k, u_k, x_k+1) of a learning vehicle with the states of every other vehicle
 at t_k (sources; the model propagates them at constant velocity over the step and the pair
@@ -25,6 +29,7 @@ from models.flightlog import FlightLog, read_flight_log
 from models.rotation import rotation_np
 
 SOURCE_PREFERENCE = ("plant", "mocap", "replay")
+MIN_ALTITUDE_M = 0.25  # below this ground effect and the floor dominate (z of the world)
 
 
 @dataclass(frozen=True)
@@ -140,10 +145,51 @@ def _average_commands(tu, u, grid, dt, max_gap_s):
     return (right - left) / dt, valid
 
 
+@dataclass(frozen=True)
+class ActuatorModel:
+    """What the vehicle applies of a logged command: every channel ``latency_s`` later, the
+    thrust through a first-order motor lag of ``motor_time_constant_s`` (0: none) [s]."""
+
+    latency_s: float = 0.0
+    motor_time_constant_s: float = 0.0
+
+    def applied(self, tu: np.ndarray, u: np.ndarray, step_s: float = 1e-3):
+        """Piecewise-constant applied input on a fine grid: (times (m,), inputs (m, 4))."""
+        if self.latency_s == 0.0 and self.motor_time_constant_s == 0.0:
+            return tu, u
+        order = np.argsort(tu, kind="stable")
+        tu, u = tu[order] + self.latency_s, u[order]
+        t = np.arange(tu[0], tu[-1] + step_s, step_s)
+        held = u[np.clip(np.searchsorted(tu, t, side="right") - 1, 0, len(tu) - 1)].copy()
+        if self.motor_time_constant_s > 0.0:
+            a = np.exp(-step_s / self.motor_time_constant_s)
+            y = np.empty(t.size + 1)
+            y[0] = held[0, 0]
+            for k in range(t.size):  # exact response to the held command over each step
+                y[k + 1] = a * y[k] + (1.0 - a) * held[k, 0]
+            held[:, 0] = 0.5 * (y[:-1] + y[1:])
+        return t, held
+
+
+DEFAULT_COMMAND_LATENCY_S = 0.01  # radio + firmware, logged command to motor command
+
+
+def default_actuator() -> ActuatorModel:
+    """10 ms from logging a command to the motors; the vehicle parameters' motor lag."""
+    return ActuatorModel(DEFAULT_COMMAND_LATENCY_S, params.crazyflie().motor_time_constant_s)
+
+
 def resample_flight(
-    log: FlightLog, dt: float, source: str | None = None, max_gap_s: float | None = None
+    log: FlightLog,
+    dt: float,
+    source: str | None = None,
+    max_gap_s: float | None = None,
+    actuator: ActuatorModel | None = None,
 ) -> dict[str, Track]:
-    """Every vehicle with states and commands, on one grid of period dt."""
+    """Every vehicle with states and commands, on one grid of period dt. The input of an
+    interval is the average of what ``actuator`` (default: :func:`default_actuator`) says the
+    vehicle applied."""
+    actuator = actuator if actuator is not None else default_actuator()
     gap = max_gap_s if max_gap_s is not None else max(2.5 * dt, 0.03)
     vehicles = [v for v in log.vehicles() if log.sources(v)]
     starts, ends, data = [], [], {}
@@ -161,7 +207,8 @@ def resample_flight(
         xg, valid = _interp_states(t, x, grid, gap)
         tu, u = log.commands(v)
         if tu.size >= 2:
-            ug, uvalid = _average_commands(tu, u, grid, dt, gap)
+            _, uvalid = _average_commands(tu, u, grid, dt, gap)
+            ug, _ = _average_commands(*actuator.applied(tu, u), grid, dt, gap)
         else:
             ug, uvalid = np.zeros((grid.size, 4)), np.zeros(grid.size, dtype=bool)
         mass = float(log.meta.get("vehicles", {}).get(v, {}).get("mass_kg", default_mass))
@@ -176,11 +223,14 @@ def flight_samples(
     source: str | None = None,
     vehicles: list[str] | None = None,
     min_gate: float = 1e-6,
+    min_altitude_m: float = MIN_ALTITUDE_M,
+    actuator: ActuatorModel | None = None,
 ) -> Samples | None:
     """One-step samples of the learning vehicles of one flight (default: every vehicle that is
     ever below another); only samples with a pair gate above ``min_gate`` are kept, the others
-    carry no information about the residual."""
-    tracks = resample_flight(log, dt, source)
+    carry no information about the residual, and only above ``min_altitude_m`` (ground effect
+    and floor contact are not downwash)."""
+    tracks = resample_flight(log, dt, source, actuator=actuator)
     dw = params.downwash("controller")
     parts = []
     for v, tr in tracks.items():
@@ -197,7 +247,7 @@ def flight_samples(
             rotation_np(top_x[..., 6:10]), dw,
         )  # fmt: skip
         g = np.where(top_ok, ff.gate, 0.0).sum(axis=1)
-        keep = ok & (g > min_gate)
+        keep = ok & (g > min_gate) & (tr.x[:-1, 2] >= min_altitude_m)
         n = int(keep.sum())
         if n == 0:
             continue
@@ -222,7 +272,11 @@ def flight_samples(
 
 
 def load_samples(
-    directories: list[str | Path], dt: float | None = None, source: str | None = None
+    directories: list[str | Path],
+    dt: float | None = None,
+    source: str | None = None,
+    min_altitude_m: float = MIN_ALTITUDE_M,
+    actuator: ActuatorModel | None = None,
 ) -> tuple[Samples, dict[str, float]]:
     """Samples of several flights; returns them and the sample period used per flight."""
     parts, periods = [], {}
@@ -233,7 +287,7 @@ def load_samples(
             period = sample_period(log, v, choose_source(log, v, source))
         else:
             period = dt
-        s = flight_samples(log, period, source)
+        s = flight_samples(log, period, source, min_altitude_m=min_altitude_m, actuator=actuator)
         periods[str(d)] = period
         if s is not None:
             parts.append(s)

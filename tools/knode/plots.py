@@ -12,10 +12,10 @@ from models.flightlog import read_flight_log
 from models.knode import KnodeResidual
 from models.rotation import rotation_np
 from tools.knode.dataset import choose_source, flight_samples, sample_period
-from tools.knode.evaluate import step
+from tools.knode.evaluate import actuator_for, step
 
 
-def fit_series(log_dir: str | Path, residual: KnodeResidual, source: str | None = None):
+def fit_series(log_dir, residual: KnodeResidual, source=None, actuator=None):
     """Time series of the lower vehicle's interaction acceleration [m/s^2] along a flight.
 
     measured: logged (v_k+1 - v_k)/dt minus the nominal model's one-step prediction;
@@ -26,8 +26,9 @@ def fit_series(log_dir: str | Path, residual: KnodeResidual, source: str | None 
     log = read_flight_log(log_dir)
     v = next(v for v in log.vehicles() if log.sources(v))
     dt = sample_period(log, v, choose_source(log, v, source))
-    s = flight_samples(log, dt, source, min_gate=-1.0)
-    s_in = flight_samples(log, dt, source)
+    actuator = actuator or actuator_for(residual)
+    s = flight_samples(log, dt, source, min_gate=-1.0, actuator=actuator)
+    s_in = flight_samples(log, dt, source, actuator=actuator)
     if s is None or s_in is None:
         raise ValueError(f"{log_dir}: no downwash samples to plot")
     names, counts = np.unique(s_in.vehicle, return_counts=True)
@@ -51,13 +52,13 @@ def fit_series(log_dir: str | Path, residual: KnodeResidual, source: str | None 
     }
 
 
-def plot_fit(log_dir, residual: KnodeResidual, out: str | Path, source: str | None = None):
+def plot_fit(log_dir, residual: KnodeResidual, out, source=None, actuator=None):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    d = fit_series(log_dir, residual, source)
+    d = fit_series(log_dir, residual, source, actuator)
     t = d["t"]
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     for ax, axis, label in ((axes[0], 2, "vertical a_z"), (axes[1], 0, "horizontal a_x")):

@@ -6,7 +6,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
+from models import params
 from models.schema import bounded, build, read_toml
+
+from .dataset import DEFAULT_COMMAND_LATENCY_S, ActuatorModel
 
 
 @dataclass(frozen=True)
@@ -25,22 +28,36 @@ class TrainSettings:
 
     ``sample_period_s = 0`` uses each log's own sample period; ``source = ""`` picks the
     state source per vehicle (plant truth, else mocap). ``rate_time_constant_s`` is the
-    first-order rate-loop lag of the 13-state model (torque branch only).
+    first-order rate-loop lag of the 13-state model (torque branch only). Samples with the
+    learning vehicle below ``min_altitude_m`` (world z) are dropped: ground effect and floor
+    contact are not downwash. The applied input is the logged command ``command_latency_s``
+    later, its thrust through a first-order motor lag of ``motor_time_constant_s`` (None:
+    the vehicle parameters' value; 0: no lag), see ``tools.knode.dataset.ActuatorModel``.
     """
 
     arch: Literal["hardware", "simulation"] = "hardware"
     hidden: tuple[int, ...] = bounded((), ge=1)
     seed: int = bounded(0, ge=0)
     epochs: int = bounded(300, ge=1, le=100000)
-    batch_size: int = bounded(256, ge=1)
-    learning_rate: float = bounded(3e-3, gt=0.0, le=1.0)
+    batch_size: int = bounded(512, ge=1)
+    learning_rate: float = bounded(1e-2, gt=0.0, le=1.0)
     patience_epochs: int = bounded(40, ge=1)
     min_improvement: float = bounded(1e-4, ge=0.0, doc="relative, on the validation loss")
     val_fraction: float = bounded(0.25, gt=0.0, lt=1.0)
     sample_period_s: float = bounded(0.0, ge=0.0, le=0.5)
     source: str = ""
     rate_time_constant_s: float = bounded(0.03, gt=0.0, le=1.0)
+    min_altitude_m: float = bounded(0.25, doc="samples of a vehicle lower than this are dropped")
+    motor_time_constant_s: float | None = bounded(None, ge=0.0, le=1.0)
+    command_latency_s: float = bounded(DEFAULT_COMMAND_LATENCY_S, ge=0.0, le=0.5)
     loss: LossWeights = field(default_factory=LossWeights)
+
+
+def actuator_of(settings: TrainSettings) -> ActuatorModel:
+    tau = settings.motor_time_constant_s
+    if tau is None:
+        tau = params.crazyflie().motor_time_constant_s
+    return ActuatorModel(settings.command_latency_s, tau)
 
 
 def load_settings(path: str | Path) -> TrainSettings:

@@ -20,11 +20,11 @@ from models import params
 from models.downwash import flow_frame_np
 from models.knode import MODEL_VERSION, KnodeResidual, architecture, init_residual
 from models.rotation import rotation_np
-from models.state import NX, NX_PLANT
+from models.state import NX, NX_PLANT, RATES
 
 from .dataset import Samples, load_samples
 from .one_step import Batch, OneStepModel, row_weights, velocity_derivative_error, weighted_loss
-from .settings import TrainSettings
+from .settings import TrainSettings, actuator_of
 from .torch_model import KnodeTorch
 
 # Floors of the input std [m, m, m/s]. The training flights barely excite v_z^F (both
@@ -67,11 +67,15 @@ def _evaluate(model: OneStepModel, b: Batch, weights: torch.Tensor) -> dict[str,
     with torch.no_grad():
         pred = model.step(b)
         err = velocity_derivative_error(pred, b)
-        return {
+        out = {
             "loss": float(weighted_loss(pred, b, weights)),
             "vdot_rmse_m_s2": float(torch.sqrt(torch.mean(torch.sum(err * err, dim=1)))),
             "vdot_z_rmse_m_s2": float(torch.sqrt(torch.mean(err[:, 2] ** 2))),
         }
+        if pred.shape[1] == NX_PLANT:
+            werr = (pred[:, RATES] - b.x1[:, RATES]) / b.dt[:, None]
+            out["wdot_rmse_rad_s2"] = float(torch.sqrt(torch.mean(torch.sum(werr * werr, dim=1))))
+        return out
 
 
 def train(
@@ -88,8 +92,9 @@ def train(
         train_dirs, val_dirs = split_by_flight(train_dirs, settings.val_fraction, settings.seed)
     dt = settings.sample_period_s or None
     source = settings.source or None
-    train_s, train_periods = load_samples(train_dirs, dt, source)
-    val_s, val_periods = load_samples(val_dirs, dt, source)
+    actuator = actuator_of(settings)
+    train_s, train_periods = load_samples(train_dirs, dt, source, settings.min_altitude_m, actuator)
+    val_s, val_periods = load_samples(val_dirs, dt, source, settings.min_altitude_m, actuator)
 
     arch = architecture(settings.arch, settings.hidden or None)
     nx = NX_PLANT if arch.branch("torque") is not None else NX
@@ -167,6 +172,7 @@ def train(
         "training": {
             **dataclasses.asdict(settings),
             "state_rows": nx,
+            "actuator": dataclasses.asdict(actuator),
             "optimizer": "Adam",
             "loss": {
                 **dataclasses.asdict(settings.loss),
