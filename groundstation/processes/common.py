@@ -46,6 +46,7 @@ class ProcessArgs:
     clock: str = "monotonic"
     ipc_dir: Path | None = None
     parent_pid: int | None = None
+    nice: int = 0
 
     def argv(self) -> list[str]:
         """The command-line arguments that parse back into these."""
@@ -59,6 +60,8 @@ class ProcessArgs:
             out += ["--ipc-dir", str(self.ipc_dir)]
         if self.parent_pid is not None:
             out += ["--parent-pid", str(self.parent_pid)]
+        if self.nice:
+            out += ["--nice", str(self.nice)]
         return out
 
 
@@ -72,9 +75,10 @@ def parse_args(argv: Sequence[str] | None, kind: str) -> ProcessArgs:
     p.add_argument("--clock", choices=("monotonic", "wall"), default="monotonic")
     p.add_argument("--ipc-dir", type=Path, default=None, help="ipc socket directory")
     p.add_argument("--parent-pid", type=int, default=None, help="launcher pid")
+    p.add_argument("--nice", type=int, default=0, help="scheduling niceness (0: unchanged)")
     a = p.parse_args(argv)
     return ProcessArgs(
-        a.config, a.run_dir, a.name, a.target, a.epoch, a.clock, a.ipc_dir, a.parent_pid
+        a.config, a.run_dir, a.name, a.target, a.epoch, a.clock, a.ipc_dir, a.parent_pid, a.nice
     )
 
 
@@ -82,6 +86,8 @@ class ProcessContext:
     """A process's shell: config, clock, bus (publisher), flight log, heartbeat, events."""
 
     def __init__(self, args: ProcessArgs, curve_server: bool = False) -> None:
+        if args.nice:
+            set_niceness(args.nice)
         self.args = args
         self.name = args.name
         self.config = load_config(args.config)
@@ -123,7 +129,9 @@ class ProcessContext:
         if force or changed or now - self._last_beat >= HEARTBEAT_PERIOD_S:
             self._last_beat = now
             self.pub.publish(
-                Heartbeat(t_s=max(now, 0.0), seq=self.pub.seq(), process=self.name, state=self.state)
+                Heartbeat(
+                    t_s=max(now, 0.0), seq=self.pub.seq(), process=self.name, state=self.state
+                )
             )
             self._report_drops(now)
 
@@ -150,12 +158,20 @@ class ProcessContext:
         self.bus.close()
 
 
+def set_niceness(value: int) -> bool:
+    """Set this process's niceness (negative: higher priority); a refusal is logged."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, value)
+        return True
+    except (OSError, AttributeError) as exc:
+        log.warning("could not set niceness %d (%s); default priority", value, exc)
+        return False
+
+
 def run_process(kind: str, main: Callable[[ProcessContext], None], argv=None, **ctx_kw) -> int:
     """Parse arguments, build the context, run ``main``; a crash is logged, reported on the
     bus (heartbeat ``failed``, event ``crashed``) and gives exit code 1."""
-    logging.basicConfig(
-        level=logging.INFO, format=f"%(asctime)s {kind} %(levelname)s %(message)s"
-    )
+    logging.basicConfig(level=logging.INFO, format=f"%(asctime)s {kind} %(levelname)s %(message)s")
     args = parse_args(argv, kind)
     ctx = ProcessContext(args, **ctx_kw)
     code = 0

@@ -7,6 +7,10 @@ world is simulated), the mocap process, the supervisor, one controller per vehic
 process, because one solve takes about 1 ms and a radio carrying two vehicles at 400 Hz
 would need 80-100 % of one core for them in one process (docs/runtime.md, "Why a
 controller process per vehicle").
+
+``nice`` is the scheduling priority the launcher asks for: the processes on the path from
+mocap to the radio (and the simulated world) get ``REALTIME_NICE`` so that other work on the
+machine cannot starve them; the supervisor a little less; the viewer none.
 """
 
 from __future__ import annotations
@@ -14,6 +18,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 LAUNCHER = "launcher"
+REALTIME_NICE = -10
+SUPERVISOR_NICE = -5
 
 
 @dataclass(frozen=True)
@@ -25,6 +31,7 @@ class ProcessSpec:
     module: str
     target: str = ""
     critical: bool = True
+    nice: int = 0
 
 
 def controller_name(vehicle: str) -> str:
@@ -33,18 +40,19 @@ def controller_name(vehicle: str) -> str:
 
 def process_graph(config) -> list[ProcessSpec]:
     """Every process of the flight, in start order (the bus first)."""
-    specs = [ProcessSpec("bus", "groundstation.processes.bus")]
+    rt = REALTIME_NICE
+    specs = [ProcessSpec("bus", "groundstation.processes.bus", nice=rt)]
     if config.mocap.source == "mock":
-        specs.append(ProcessSpec("plant", "groundstation.processes.plant"))
+        specs.append(ProcessSpec("plant", "groundstation.processes.plant", nice=rt))
     specs += [
-        ProcessSpec("mocap", "groundstation.processes.mocap"),
-        ProcessSpec("supervisor", "groundstation.processes.supervisor"),
+        ProcessSpec("mocap", "groundstation.processes.mocap", nice=rt),
+        ProcessSpec("supervisor", "groundstation.processes.supervisor", nice=SUPERVISOR_NICE),
     ]
     specs += [
-        ProcessSpec(controller_name(v), "groundstation.processes.controller", v)
+        ProcessSpec(controller_name(v), "groundstation.processes.controller", v, nice=rt)
         for v in config.vehicle_names
     ]
-    specs += [ProcessSpec(r, "groundstation.processes.radio", r) for r in config.radios]
+    specs += [ProcessSpec(r, "groundstation.processes.radio", r, nice=rt) for r in config.radios]
     if config.viewer.mode != "off":
         specs.append(ProcessSpec("viewer", "groundstation.processes.viewer", critical=False))
     return specs

@@ -5,7 +5,9 @@ radio process), passes each through that vehicle's command channel model (latenc
 loss: models.plant.link), steps the plant to every delivery and to every mocap capture, and
 publishes the mocap sensor model's frames (noise, occlusion) when they become available
 (after the sensor latency). Plant time 0 is the flight time the loop starts; the world then
-keeps pace with the flight clock (it catches up in one go after a stall).
+keeps pace with the flight clock: the loop sleeps until the next setpoint arrives or the next
+thing falls due (a delivery, a frame) and then steps to the present (catching up in one go
+after a stall).
 
 Its flight log holds the true states (source ``plant``) at the mocap rate and the plant's
 events (collisions, watchdog, tumble, ...), which it also publishes as FlightEvents.
@@ -21,7 +23,7 @@ from groundstation.processes.common import ProcessContext, main_of
 from models.plant.link import CommandChannel
 from models.plant.sensors import MocapSensor
 
-LOOP_PERIOD_S = 0.001
+MAX_WAIT_S = 0.01
 
 
 class World:
@@ -49,6 +51,13 @@ class World:
         ch = self.channels.get(msg.vehicle)
         if ch is not None:
             self.links[msg.vehicle] = ch.send(self.links[msg.vehicle], msg.t_s - self.offset_s, sp)
+
+    def next_due_s(self) -> float:
+        """Flight time of the next thing to do: a setpoint arrival or a frame to publish."""
+        arrival = min(ch.next_arrival_s(self.links[n]) for n, ch in self.channels.items())
+        pending = min((f.available_s for f in self.mocap.pending), default=float("inf"))
+        uncaptured = self.sensor.next_capture_s(self.mocap) + self.sensor.settings.latency_s
+        return min(arrival, pending, uncaptured) + self.offset_s
 
     def advance(self, t_flight: float) -> tuple[list, list]:
         """Step to ``t_flight``; returns (plant events, mocap frames now available)."""
@@ -94,10 +103,11 @@ def main(ctx: ProcessContext) -> None:
     sub = ctx.bus.subscriber(topics.stream_prefix("setpoint"), expect=LinkSetpoint)
     world = World(ctx.config, offset_s=max(ctx.clock.now(), 0.0))
     ctx.heartbeat("ready", force=True)
-    next_tick = ctx.clock.now()
     while ctx.running:
-        for msg in sub.drain():
-            world.send(msg)
+        wait_s = min(max(world.next_due_s() - ctx.clock.now(), 0.0), MAX_WAIT_S)
+        if sub.socket.poll(wait_s * 1e3):
+            for msg in sub.drain():
+                world.send(msg)
         events, frames = world.advance(ctx.clock.now())
         for frame in frames:
             ctx.pub.publish(_frame_message(frame, world.offset_s, ctx.pub.seq()))
@@ -108,8 +118,6 @@ def main(ctx: ProcessContext) -> None:
         for e in events:
             ctx.event(e.kind, e.vehicle, f"t_plant={e.t_s:.3f} s: {e.detail}")
         ctx.heartbeat()
-        next_tick = max(next_tick + LOOP_PERIOD_S, ctx.clock.now() - LOOP_PERIOD_S)
-        ctx.clock.sleep_until(next_tick)
 
 
 if __name__ == "__main__":

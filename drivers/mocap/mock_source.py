@@ -1,0 +1,33 @@
+"""The mock source: frames the mock plant process publishes (with its sensor model's noise,
+latency and occlusions), presented as libmotioncapture would present them."""
+
+from __future__ import annotations
+
+from drivers.mocap.base import body_from_xyzw
+from groundstation.bus import topics
+from groundstation.messages import MocapFrame
+
+
+class MockMocapSource:
+    """Reads MocapFrame messages from the bus (``bus``: a groundstation.bus Bus)."""
+
+    def __init__(self, bus) -> None:
+        self.subscriber = bus.subscriber(topics.exact("frame"), expect=MocapFrame)
+        self.rigid_bodies: dict = {}
+        self.frame_time_s = float("nan")
+
+    def wait_for_next_frame(self, timeout_s: float) -> bool:
+        msg = self.subscriber.recv(timeout_ms=timeout_s * 1000.0)
+        if msg is None:
+            return False
+        self.rigid_bodies = {
+            name: body_from_xyzw(
+                name, msg.positions_m[3 * i : 3 * i + 3], msg.quaternions_xyzw[4 * i : 4 * i + 4]
+            )
+            for i, name in enumerate(msg.bodies)
+        }
+        self.frame_time_s = msg.t_s
+        return True
+
+    def close(self) -> None:
+        self.subscriber.socket.close(linger=0)

@@ -1,0 +1,349 @@
+"""The launcher: config -> the process graph -> the flight sequence -> shutdown by pid.
+
+``launch(LaunchOptions(config_path))`` makes a run directory, starts every process of
+:func:`groundstation.processes.graph.process_graph` (``python -m ...``, one flight clock
+epoch for all), waits until each reports ready and mocap sees every vehicle and the verdict is
+ok, then runs :mod:`groundstation.sequence` at 50 Hz, publishing the phase. A child that
+exits, a ``failed`` heartbeat, Ctrl-C or a bad verdict aborts: the team descends and
+disarms. Then every child gets SIGTERM, and SIGKILL after ``shutdown_timeout_s``; nothing is
+left running. A second Ctrl-C skips the landing. Returns a :class:`FlightReport`.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from groundstation import compose
+from groundstation import sequence as sq
+from groundstation.bus import topics
+from groundstation.bus.curve import load_credentials
+from groundstation.bus.zmq_bus import Bus, address
+from groundstation.clock import MonotonicClock
+from groundstation.config import load_config
+from groundstation.messages import (
+    FlightEvent,
+    FlightPhase,
+    Heartbeat,
+    TimingStats,
+    VehicleState,
+    Verdict,
+)
+from groundstation.processes.common import ProcessArgs, set_niceness
+from groundstation.processes.graph import LAUNCHER, SUPERVISOR_NICE, ProcessSpec, process_graph
+from groundstation.processes.viewer import recording_path
+from groundstation.run_summary import FlightReport, TimingCollector, summarize
+from models.flightlog import FlightLogWriter, flight_meta
+
+LOOP_PERIOD_S = 0.02
+LAUNCHER_NICE = SUPERVISOR_NICE
+SEEN_FRESH_S = 0.5
+READY_STATES = ("ready", "flying", "landing")
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class LaunchOptions:
+    config_path: Path
+    run_root: Path | None = None
+    viewer_mode: str | None = None
+    connect_timeout_s: float = 180.0
+    shutdown_timeout_s: float = 5.0
+    raise_priority: bool = True
+    say: Callable[[str], None] = lambda line: None
+    on_phase: Callable[[str, Launcher], None] | None = None
+
+
+@dataclass
+class Child:
+    spec: ProcessSpec
+    popen: subprocess.Popen
+    output: Path
+    exit_code: int | None = None
+
+
+@dataclass
+class Observed:
+    """What the launcher has seen on the bus."""
+
+    process_state: dict[str, str] = field(default_factory=dict)
+    states: dict[str, VehicleState] = field(default_factory=dict)
+    verdict: Verdict | None = None
+
+
+class Launcher:
+    def __init__(self, options: LaunchOptions) -> None:
+        self.options = options
+        self.config = load_config(options.config_path)
+        if options.viewer_mode is not None:
+            self.config = replace(
+                self.config, viewer=replace(self.config.viewer, mode=options.viewer_mode)
+            )
+        self.specs = process_graph(self.config)
+        root = options.run_root or self.config.logging.directory
+        self.run_dir = _fresh_dir(Path(root), self.config.formation.name)
+        self.ipc_dir = None
+        if self.config.bus.transport == "ipc" and self.config.bus.ipc_dir is None:
+            self.ipc_dir = Path(tempfile.mkdtemp(prefix="gs-"))
+        self.clock = MonotonicClock()
+        self.children: dict[str, Child] = {}
+        self.abort_reason = ""
+        self.interrupts = 0
+        self.refs = compose.references(self.config)
+        self.plan = sq.SequencePlan.from_reference(
+            next(iter(self.refs.values())), connect_timeout_s=options.connect_timeout_s
+        )
+        self.log = FlightLogWriter(self.run_dir, LAUNCHER, meta=self._meta())
+        self.seen = Observed()
+        self.timing = TimingCollector(self.config)
+        self.transitions: list[sq.Transition] = []
+
+    def _meta(self) -> dict:
+        cfg = self.config
+        vehicles = {
+            v: {
+                "mass_kg": cfg.vehicles[v].mass_kg,
+                "radio": cfg.radio_of(v),
+                "rate_hz": cfg.radios[cfg.radio_of(v)].command_rate_hz,
+            }
+            for v in cfg.vehicle_names
+        }
+        formation = {"name": cfg.formation.name,
+                     "slots": {k: list(s) for k, s in cfg.formation.slots.items()}}  # fmt: skip
+        controllers = {v: cfg.controller_for(v).variant for v in cfg.vehicle_names}
+        return flight_meta(
+            self.run_dir.name, vehicles, formation, controllers, config=str(cfg.source),
+            processes=[s.name for s in self.specs], clock_epoch_monotonic_s=self.clock.epoch_s,
+        )  # fmt: skip
+
+    # --- children ---------------------------------------------------------------------------
+
+    def _args(self, spec: ProcessSpec) -> ProcessArgs:
+        nice = spec.nice if self.options.raise_priority else 0
+        return ProcessArgs(
+            self.config.source, self.run_dir, spec.name, spec.target, self.clock.epoch_s,
+            "monotonic", self.ipc_dir, os.getpid(), nice,
+        )  # fmt: skip
+
+    def start(self) -> None:
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO_ROOT), env.get("PYTHONPATH")]))
+        for spec in self.specs:
+            out = self.run_dir / f"{spec.name}.out"
+            with out.open("wb") as fh:
+                popen = subprocess.Popen(
+                    [sys.executable, "-m", spec.module, *self._args(spec).argv()],
+                    stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                    cwd=REPO_ROOT, env=env,
+                )  # fmt: skip
+            self.children[spec.name] = Child(spec, popen, out)
+
+    def pid(self, name: str) -> int:
+        return self.children[name].popen.pid
+
+    def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
+        """Send ``sig`` to one child (tests kill processes mid-flight with it)."""
+        os.kill(self.pid(name), sig)
+
+    def _poll_children(self) -> str:
+        for name, child in self.children.items():
+            if child.exit_code is None and child.popen.poll() is not None:
+                child.exit_code = child.popen.returncode
+                self._event("process_exit", "", f"{name} exited with code {child.exit_code}")
+                return f"process {name} exited (code {child.exit_code})"
+        failed = [n for n, s in self.seen.process_state.items() if s == "failed"]
+        return f"process {failed[0]} failed" if failed else ""
+
+    def cpu_seconds(self) -> dict[str, float]:
+        """CPU time [s] each running child has used so far (Linux /proc; empty elsewhere)."""
+        out = {}
+        tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+        for name, child in self.children.items():
+            try:
+                fields = Path(f"/proc/{child.popen.pid}/stat").read_text().rsplit(")", 1)[1]
+                utime, stime = fields.split()[11:13]
+                out[name] = (int(utime) + int(stime)) / tick
+            except (OSError, ValueError, IndexError):
+                continue
+        return out
+
+    def shutdown(self) -> dict[str, int]:
+        """SIGTERM every child still running, SIGKILL after the timeout; exit codes."""
+        for child in reversed(list(self.children.values())):
+            if child.popen.poll() is None:
+                child.popen.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + self.options.shutdown_timeout_s
+        for child in self.children.values():
+            try:
+                child.popen.wait(max(deadline - time.monotonic(), 0.01))
+            except subprocess.TimeoutExpired:
+                child.popen.kill()
+                child.popen.wait(2.0)
+        if self.ipc_dir is not None:
+            shutil.rmtree(self.ipc_dir, ignore_errors=True)
+        return {n: c.popen.returncode for n, c in self.children.items()}
+
+    # --- the flight -------------------------------------------------------------------------
+
+    def _interrupt(self, signum, frame) -> None:
+        self.interrupts += 1
+        self.abort_reason = self.abort_reason or "interrupted (Ctrl-C)"
+
+    def _event(self, kind: str, vehicle: str, detail: str) -> None:
+        now = max(self.clock.now(), 0.0)
+        self.log.append_event(now, LAUNCHER, kind, vehicle, detail)
+        if hasattr(self, "pub"):
+            self.pub.publish(FlightEvent(t_s=now, seq=self.pub.seq(), source=LAUNCHER,
+                                         kind=kind, vehicle=vehicle, detail=detail))  # fmt: skip
+
+    def _read_bus(self) -> None:
+        for msg in self.beats.drain():
+            self.seen.process_state[msg.process] = msg.state
+        for v, sub in self.state_subs.items():
+            msg = sub.recv()
+            if msg is not None and msg.valid:
+                self.seen.states[v] = msg
+        msg = self.verdict_sub.recv()
+        if msg is not None:
+            self.seen.verdict = msg
+        self.timing.add(self.timing_sub.drain(), self.phase)
+
+    def _inputs(self, now: float) -> sq.SequenceInputs:
+        ready = all(self.seen.process_state.get(s.name) in READY_STATES for s in self.specs)
+        fresh = {v: s for v, s in self.seen.states.items() if now - s.t_s <= SEEN_FRESH_S}
+        seen_all = set(fresh) == set(self.config.vehicle_names)
+        landed = seen_all and all(
+            sq.on_floor(s.position_m, s.velocity_m_s, self.config.vehicles[v].pad_m[2])
+            for v, s in fresh.items()
+        )
+        v = self.seen.verdict
+        level = v.level if v is not None and now - v.t_s <= v.valid_for_s else None
+        abort = self.abort_reason or self._poll_children()
+        self.abort_reason = abort
+        return sq.SequenceInputs(now, ready and seen_all, level, landed, abort)
+
+    @property
+    def phase(self) -> str:
+        return self.state.phase
+
+    def run(self) -> FlightReport:
+        previous = signal.signal(signal.SIGINT, self._interrupt)
+        say = self.options.say
+        niceness = os.getpriority(os.PRIO_PROCESS, 0)
+        if self.options.raise_priority:
+            set_niceness(LAUNCHER_NICE)
+        try:
+            self._open_bus()
+            self.start()
+            say(f"run directory: {self.run_dir}")
+            say(f"started {len(self.children)} processes; waiting until every one is ready "
+                "(the first run compiles each controller's C code, cached afterwards)")  # fmt: skip
+            self.state = sq.start(self.clock.now())
+            self._fly(say)
+        finally:
+            signal.signal(signal.SIGINT, previous)
+            if self.options.raise_priority:
+                set_niceness(niceness)
+            self._finish_phase()
+            cpu = self.cpu_seconds()
+            codes = self.shutdown()
+            self._close_bus()
+            self.log.close()
+        rec = (
+            recording_path(self.config, self.run_dir) if self.config.viewer.mode == "save" else None
+        )
+        aborted = next((t.reason for t in self.transitions if t.target == "abort"), "")
+        return summarize(self.config, self.run_dir, self.refs, self.transitions, self.timing,
+                         codes, rec, aborted or self.abort_reason, cpu)  # fmt: skip
+
+    def _fly(self, say) -> None:
+        t_next = self.clock.now()
+        while not self.state.finished and self.interrupts < 2:
+            self.clock.sleep_until(t_next)
+            now = self.clock.now()
+            self._read_bus()
+            self.state, changes = sq.advance(self.plan, self.state, self._inputs(now))
+            for tr in changes:
+                self.transitions.append(tr)
+                self._event("phase", "", f"{tr.source} -> {tr.target}: {tr.reason}")
+                say(f"[{tr.t_s:7.2f} s] {tr.source} -> {tr.target} ({tr.reason})")
+                if self.options.on_phase is not None:
+                    self.options.on_phase(tr.target, self)
+            self._publish_phase(now)
+            t_next = max(t_next + LOOP_PERIOD_S, now)
+
+    def _publish_phase(self, now: float) -> None:
+        s = self.state
+        self.pub.publish(FlightPhase(t_s=now, seq=self.pub.seq(), phase=s.phase,
+                                     reference_start_t_s=s.reference_start_t_s,
+                                     reason=s.reason))  # fmt: skip
+        flying = s.phase in sq.AIRBORNE
+        self.pub.publish(Heartbeat(t_s=now, seq=self.pub.seq(), process=LAUNCHER,
+                                   state="flying" if flying else "ready"))  # fmt: skip
+
+    def _finish_phase(self) -> None:
+        """Tell every controller the flight is over (zero thrust) before stopping them."""
+        if not hasattr(self, "pub"):
+            return
+        self.state = replace(self.state, phase="done")
+        end = self.clock.now() + 0.3
+        while self.clock.now() < end:
+            self._publish_phase(self.clock.now())
+            time.sleep(LOOP_PERIOD_S)
+
+    def _open_bus(self) -> None:
+        curve = self.config.bus.curve
+        creds = load_credentials(curve) if curve else None
+        self.bus = Bus(address(self.config.bus, self.ipc_dir), creds)
+        self.pub = self.bus.publisher()
+        self.beats = self.bus.subscriber(topics.stream_prefix("heartbeat"), expect=Heartbeat)
+        self.state_subs = {
+            v: self.bus.subscriber(topics.exact("state", v), conflate=True, expect=VehicleState)
+            for v in self.config.vehicle_names
+        }
+        self.verdict_sub = self.bus.subscriber(topics.exact("verdict"), conflate=True,
+                                               expect=Verdict)  # fmt: skip
+        self.timing_sub = self.bus.subscriber(topics.stream_prefix("timing"), expect=TimingStats)
+
+    def _close_bus(self) -> None:
+        if hasattr(self, "bus"):
+            self.bus.close()
+
+
+def _fresh_dir(root: Path, formation: str) -> Path:
+    stem = time.strftime("%Y%m%d-%H%M%S-") + "".join(c if c.isalnum() else "-" for c in formation)
+    for i in range(1000):
+        path = root / (stem if i == 0 else f"{stem}-{i}")
+        try:
+            path.mkdir(parents=True)
+            return path
+        except FileExistsError:
+            continue
+    raise RuntimeError(f"no free run directory under {root}")
+
+
+def launch(options: LaunchOptions) -> FlightReport:
+    """Fly the config's flight through the whole process graph; see the module docstring."""
+    return Launcher(options).run()
+
+
+def run_cli(config: str | Path, viewer: str | None = None, run_root: str | None = None) -> int:
+    """``groundstation dry-run`` / ``fly``: launch, print progress and the summary; the exit
+    code is 0 when the flight completed."""
+    options = LaunchOptions(Path(config), Path(run_root) if run_root else None, viewer, say=_say)
+    report = launch(options)
+    _say(report.text())
+    return 0 if report.completed else 1
+
+
+def _say(line: str) -> None:
+    sys.stdout.write(line + "\n")
+    sys.stdout.flush()
