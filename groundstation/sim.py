@@ -51,6 +51,7 @@ class SimResult:
     log_dir: Path | None = None
     traces: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     phase_times: dict[str, dict[str, tuple[float, float]]] = field(default_factory=dict)
+    solve_ms: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 @dataclass
@@ -277,7 +278,8 @@ def _result(config, team, truth_t, truth_x, events, duration, wall_s, log_dir) -
             "state": truth_x[:, i, :NX],
         }
     phases = {n: team[n].reference.phase_times for n in names}
-    return SimResult(vehicles, events, duration, wall_s, log_dir, traces, phases)
+    solves = {n: np.asarray(team[n].solve_ms) for n in names}
+    return SimResult(vehicles, events, duration, wall_s, log_dir, traces, phases, solves)
 
 
 def _named(event, names: list[str]) -> list[str]:
