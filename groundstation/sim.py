@@ -22,6 +22,7 @@ import numpy as np
 
 from drivers.radio.setpoint import Setpoint, encode_setpoint
 from groundstation import compose, metrics
+from groundstation.control.reference import ReferenceTable
 from models.flightlog import FlightLogWriter, flight_meta
 from models.plant.link import CommandChannel
 from models.plant.sensors import MocapSensor, VelocityEstimator
@@ -64,6 +65,7 @@ class _Vehicle:
     channel: CommandChannel
     link: object
     reference: object
+    table: object = None
     observed: np.ndarray | None = None
     observed_t: float = -math.inf
     velocity: object = None
@@ -95,7 +97,13 @@ def simulate(
         ctrl = compose.build_controller(config, name, compile_code)
         channel = CommandChannel(config.plant.radio, seed=seed, stream=i)
         team[name] = _Vehicle(
-            name, ctrl, ctrl.initial_state(), channel, channel.initial_state(), refs[name]
+            name,
+            ctrl,
+            ctrl.initial_state(),
+            channel,
+            channel.initial_state(),
+            refs[name],
+            ReferenceTable.of(refs[name]),
         )
     duration = max(r.duration_s for r in refs.values()) + 0.5
     writer = _open_log(config, log_dir, seed)
@@ -180,14 +188,15 @@ def _observe(team, frame, estimator, writer) -> None:
 def _control(v: _Vehicle, team, t: float, config, writer) -> None:
     """One control tick of one vehicle: controller, then the radio link."""
     ref = v.reference
-    if ref.phase_at(t) == "done" or v.observed is None:
+    if t >= ref.duration_s or v.observed is None:
         v.link = v.channel.send(v.link, t, _STOP)
         return
     ctrl = v.controller
     horizon = t + ctrl.settings.step_s * np.arange(ctrl.settings.horizon_steps + 1)
     neighbours = [o.observed for o in team.values() if o is not v and o.observed is not None]
+    ahead = v.table.sample(horizon)
     v.ctrl_state, out = ctrl.step(
-        v.ctrl_state, v.observed, neighbours, t, ref.sample(horizon), measured_t_s=v.observed_t
+        v.ctrl_state, v.observed, neighbours, t, ahead, measured_t_s=v.observed_t
     )
     radio = config.radio_of(v.name)
     period_ms = 1e3 / config.radios[radio].command_rate_hz
@@ -200,14 +209,10 @@ def _control(v: _Vehicle, team, t: float, config, writer) -> None:
     v.link = v.channel.send(v.link, t, sp)
     if writer:
         writer.append_command(t, v.name, float(out.u[0]), out.u[1:], out.status, v.observed_t)
-        writer.append_reference(t, v.name, horizon_first(ref, t)[:3], horizon_first(ref, t)[3:])
+        writer.append_reference(t, v.name, ahead[0, :3], ahead[0, 3:])
         writer.append_timing(
             t, v.name, out.solve_ms, period_ms, v.late, 1e3 * (t - v.observed_t), out.status
         )
-
-
-def horizon_first(ref, t: float) -> np.ndarray:
-    return ref.sample(np.array([t]))[0]
 
 
 def _calibration(cal):

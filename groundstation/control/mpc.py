@@ -114,11 +114,12 @@ class Mpc:
     ) -> MpcResult:
         """Solve at time t_s from measured state x0 with flat runtime parameters."""
         start = self.clock()
-        if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(params))):
+        packed = np.concatenate([x0, params])
+        if not np.isfinite(packed).all():
             return self._fallback(
                 plan, t_s, None, STATUS_FAILED, self._ms(start), 0, False, plan, _NO_ACCEL
             )
-        xp = ca.DM(np.concatenate([x0, params]))
+        xp = ca.DM(packed)
         phi = 0.0 if plan is None else (t_s - plan.t_s) / self.step
         if plan is None or not 0.0 <= phi <= 1.0:
             w_prev, phi = self.fn.cold_start(xp), 0.0

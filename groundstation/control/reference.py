@@ -205,3 +205,29 @@ def team_references(config) -> dict[str, VehicleReference]:
         )
         for name in config.vehicle_names
     }
+
+
+@dataclass(frozen=True)
+class ReferenceTable:
+    """A reference tabulated on a fine grid and read by linear interpolation: the fast form
+    for control loops (the references are smooth, so at 1 ms the interpolation error is
+    below a micrometre)."""
+
+    t0: float
+    dt: float
+    values: np.ndarray  # (n, 6) [p, v] on the grid
+
+    @classmethod
+    def of(
+        cls, reference: VehicleReference, dt: float = 1e-3, margin_s: float = 2.0
+    ) -> ReferenceTable:
+        grid = np.arange(0.0, reference.duration_s + margin_s, dt)
+        return cls(0.0, dt, reference.sample(grid))
+
+    def sample(self, times: np.ndarray) -> np.ndarray:
+        """Positions and velocities (n, 6) at times (n,) [s]; held beyond the table."""
+        x = (np.atleast_1d(np.asarray(times, dtype=float)) - self.t0) / self.dt
+        x = np.clip(x, 0.0, self.values.shape[0] - 1.0)
+        i = np.minimum(x.astype(int), self.values.shape[0] - 2)
+        frac = (x - i)[:, None]
+        return self.values[i] * (1.0 - frac) + self.values[i + 1] * frac

@@ -62,3 +62,13 @@ def test_a_slot_below_the_floor_is_refused():
     low = replace(ref, start=np.r_[ref.start[:2], -0.2])
     with pytest.raises(PlanError, match="minimum height"):
         low.check(Limits())
+
+
+def test_the_tabulated_reference_matches_the_exact_one(refs):
+    from groundstation.control.reference import ReferenceTable
+
+    ref = refs["cf3"]
+    table = ReferenceTable.of(ref)
+    t = np.random.default_rng(0).uniform(-1.0, ref.duration_s + 1.0, 500)
+    np.testing.assert_allclose(table.sample(t)[:, :3], ref.sample(t)[:, :3], atol=1e-6)
+    np.testing.assert_allclose(table.sample(t)[:, 3:], ref.sample(t)[:, 3:], atol=1e-3)
