@@ -10,7 +10,6 @@ from dataclasses import replace
 from functools import cache
 from pathlib import Path
 
-from drivers.radio.setpoint import ThrustCalibration as PlantCalibration
 from groundstation.control.controller import VehicleController
 from groundstation.control.reference import Limits, VehicleReference, team_references
 from models import knode
@@ -79,11 +78,12 @@ def plant_vehicles(config) -> list[VehicleSpec]:
     specs = []
     for name in config.vehicle_names:
         vc = config.vehicles[name]
-        cal = PlantCalibration(
-            vc.thrust.firmware, vc.thrust.max_thrust_per_motor_n, vc.thrust.battery_compensated
-        )
+        # the firmware's own thrust map is the truth; a ground-side bench fit
+        # (command_map) only changes what the ground sends
         specs.append(
-            VehicleSpec(name, base.with_mass(vc.mass_kg), cal, tuple(float(c) for c in vc.pad_m))
+            VehicleSpec(
+                name, base.with_mass(vc.mass_kg), vc.thrust, tuple(float(c) for c in vc.pad_m)
+            )
         )
     return specs
 

@@ -205,7 +205,7 @@ def _control(v: _Vehicle, team, t: float, config, writer) -> None:
     v.statuses.append(out.status)
     v.late += out.solve_ms > budget_ms
     cal = config.vehicles[v.name].thrust
-    sp = encode_setpoint(float(out.u[0]), tuple(out.u[1:]), _calibration(cal))
+    sp = encode_setpoint(float(out.u[0]), tuple(out.u[1:]), cal)
     v.link = v.channel.send(v.link, t, sp)
     if writer:
         writer.append_command(t, v.name, float(out.u[0]), out.u[1:], out.status, v.observed_t)
@@ -213,12 +213,6 @@ def _control(v: _Vehicle, team, t: float, config, writer) -> None:
         writer.append_timing(
             t, v.name, out.solve_ms, period_ms, v.late, 1e3 * (t - v.observed_t), out.status
         )
-
-
-def _calibration(cal):
-    from drivers.radio.setpoint import ThrustCalibration
-
-    return ThrustCalibration(cal.firmware, cal.max_thrust_per_motor_n, cal.battery_compensated)
 
 
 def _open_log(config, log_dir: Path | None, seed: int) -> FlightLogWriter | None:

@@ -23,6 +23,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
+
+from models.schema import bounded
 
 COUNTS_FULL_SCALE = 65535
 """Thrust counts of a fully open motor command (uint16 maximum)."""
@@ -53,17 +56,25 @@ class Setpoint:
 
 @dataclass(frozen=True)
 class ThrustCalibration:
-    """How one vehicle's firmware turns thrust counts into newtons.
+    """How one vehicle's firmware turns thrust counts into newtons, and back.
 
     ``firmware`` is the version string (e.g. "2026.04"); ``max_thrust_per_motor_n`` the
     firmware's THRUST_MAX [N] (0.12 with 2.1+ props, 0.18 with the thrust upgrade kit);
     ``battery_compensated`` selects the linear map of current firmware (True) or the quadratic
-    PWM curve of older firmware (False).
+    PWM curve of older firmware (False). ``command_map`` "max_thrust" uses that firmware map,
+    c = T / (4 THRUST_MAX) * 65535; "counts_per_newton" a bench fit c = counts_per_newton T.
+    This is also the ``[vehicles.<name>.thrust]`` table of the config.
     """
 
-    firmware: str
-    max_thrust_per_motor_n: float
-    battery_compensated: bool = True
+    firmware: str = bounded(doc="crazyflie-firmware release, e.g. 2026.04")
+    max_thrust_per_motor_n: float = bounded(gt=0.0, le=2.0, doc="per-motor maximum, N")
+    battery_compensated: bool = bounded(
+        True, doc="firmware scales motor output with battery voltage"
+    )
+    command_map: Literal["max_thrust", "counts_per_newton"] = bounded(
+        "max_thrust", doc="max_thrust: c = T / (4 max) * 65535; counts_per_newton: c = k T"
+    )
+    counts_per_newton: float = bounded(0.0, ge=0.0, le=1e6, doc="k, counts/N (bench fit)")
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.max_thrust_per_motor_n) and self.max_thrust_per_motor_n > 0):
@@ -71,6 +82,14 @@ class ThrustCalibration:
                 f"max_thrust_per_motor_n must be a positive number, got "
                 f"{self.max_thrust_per_motor_n!r}"
             )
+
+    def newtons_to_counts(self, thrust_n: float) -> float:
+        """Thrust command for a collective ``thrust_n`` [N], before rounding and the clamp."""
+        if self.command_map == "counts_per_newton":
+            return self.counts_per_newton * max(thrust_n, 0.0)
+        fraction = max(thrust_n, 0.0) / (4.0 * self.max_thrust_per_motor_n)
+        ratio = fraction if self.battery_compensated else _inverse_pwm_curve(min(fraction, 1.0))
+        return ratio * COUNTS_FULL_SCALE
 
     def motor_fraction(self, ratio: float) -> float:
         """Per-motor thrust as a fraction of THRUST_MAX for a command ratio in [0, 1]."""
@@ -80,9 +99,7 @@ class ThrustCalibration:
         """Thrust counts (0..60000) that command a collective thrust [N], rounded, clamped."""
         if not math.isfinite(thrust_n):
             raise ValueError(f"thrust must be finite, got {thrust_n!r}")
-        fraction = max(thrust_n, 0.0) / (4.0 * self.max_thrust_per_motor_n)
-        ratio = fraction if self.battery_compensated else _inverse_pwm_curve(min(fraction, 1.0))
-        return int(min(round(ratio * COUNTS_FULL_SCALE), FIRMWARE_THRUST_MAX_COUNTS))
+        return int(min(round(self.newtons_to_counts(thrust_n)), FIRMWARE_THRUST_MAX_COUNTS))
 
     def newtons(self, counts: int) -> float:
         """Collective thrust [N] the firmware produces for a received thrust command."""

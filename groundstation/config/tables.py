@@ -12,12 +12,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+from drivers.radio.setpoint import ThrustCalibration
 from models.schema import bounded
 
 Vec = tuple[float, ...]
-
-FIRMWARE_THRUST_FULL_SCALE = 65535
-"""Thrust command counts at which the firmware drives every motor at its maximum (uint16)."""
 
 
 def _position(default: Vec | None = None, doc: str = "") -> Vec:
@@ -25,25 +23,6 @@ def _position(default: Vec | None = None, doc: str = "") -> Vec:
     if default is None:
         return bounded(ge=-100.0, le=100.0, length=3, doc=doc)
     return bounded(default, ge=-100.0, le=100.0, length=3, doc=doc)
-
-
-@dataclass(frozen=True)
-class ThrustCalibration:
-    """How a collective thrust in newtons becomes the firmware's 16-bit thrust command."""
-
-    firmware: str = bounded(doc="crazyflie-firmware release, e.g. 2026.04")
-    max_thrust_per_motor_n: float = bounded(gt=0.0, le=2.0, doc="per-motor maximum, N")
-    battery_compensated: bool = bounded(doc="firmware scales motor output with battery voltage")
-    command_map: Literal["max_thrust", "counts_per_newton"] = bounded(
-        "max_thrust", doc="max_thrust: c = T / (4 max) * 65535; counts_per_newton: c = k T"
-    )
-    counts_per_newton: float = bounded(0.0, ge=0.0, le=1e6, doc="k, counts/N (bench fit)")
-
-    def newtons_to_counts(self, thrust_n: float) -> float:
-        """Thrust command for collective ``thrust_n`` [N], before the firmware's clamp."""
-        if self.command_map == "counts_per_newton":
-            return self.counts_per_newton * thrust_n
-        return thrust_n / (4.0 * self.max_thrust_per_motor_n) * FIRMWARE_THRUST_FULL_SCALE
 
 
 @dataclass(frozen=True)
