@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import time
 from pathlib import Path
 
@@ -157,6 +158,16 @@ def record(out: Path, overwrite: bool = False, splits=("train", "validation", "t
     return summaries
 
 
+def _revision() -> str:
+    """The git revision the flights were flown with ("+dirty" with local changes)."""
+
+    def git(*a):
+        return subprocess.run(["git", *a], capture_output=True, text=True, check=False).stdout
+
+    head = git("rev-parse", "--short", "HEAD").strip() or "unknown"
+    return head + ("+dirty" if git("status", "--porcelain", "--untracked-files=no") else "")
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description="record the KNODE-DW training flights")
     p.add_argument("--out", type=Path, default=Path("runs/knode_training"))
@@ -168,6 +179,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'split':<11}{'flight':<24}{'sim s':>7}{'wall s':>8}{'rmse m':>10}{'z_max m':>10}"
           f"{'collided':>9}")  # fmt: skip
     summaries = record(args.out, args.overwrite, args.splits)
+    (args.out / "recording.json").write_text(
+        json.dumps({"code": _revision(), "flights": summaries}, indent=2) + "\n"
+    )
     if args.json:
         print(json.dumps({"flights": summaries}))
     return 0

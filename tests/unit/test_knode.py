@@ -170,10 +170,20 @@ def test_nan_weights_and_garbage_files_are_refused(tmp_path):
         load_knode(tmp_path / "absent.npz")
 
 
-def test_shipped_model_loads():
-    path = default_model_path()
-    if not path.exists():
-        pytest.skip("no shipped model yet")
-    model = load_knode(path)
+def test_shipped_model_loads_and_is_tame():
+    """The shipped residual is the hardware model, says how it was made, and stays a small,
+    smooth correction over the operating region (no negative damping in v_z^F)."""
+    model = load_knode(default_model_path())
     assert model.arch == architecture("hardware")
-    assert model.metadata["training"]["seed"] == model.metadata["seed"]
+    meta = model.metadata
+    assert meta["training"]["seed"] == meta["seed"] == 0
+    assert {d["split"] for d in meta["data"]} == {"train", "validation"}
+    assert "tools.train_knode" in meta["command"]
+    z, r, v = np.meshgrid(np.linspace(0.15, 0.6, 10), np.linspace(0, 0.5, 6), [-0.5, 0.5])
+    p_low = np.stack([r, 0 * r, -z], axis=-1)
+    v_low = np.stack([0 * v, 0 * v, -v], axis=-1)  # v_z^F = v for an upright source
+    ff = flow_frame_np(p_low, v_low, np.zeros(3), np.eye(3), DW)
+    acc = model.accel_np(ff, 0.034)
+    assert np.max(np.abs(acc)) < 2.0  # m/s^2; the DW model itself gives up to 4.2 here
+    slope = (acc[..., 1, 2] - acc[..., 0, 2]) / 1.0  # d a_z / d v_z^F over [-0.5, 0.5] m/s
+    assert np.max(np.abs(slope)) < 2.0
