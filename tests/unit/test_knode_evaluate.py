@@ -16,7 +16,7 @@ from tools.knode.synthetic import synthesise_flight  # noqa: E402
 def controller_world_flight(tmp_path_factory):
     """A flight in a world whose downwash is exactly the controller's DW model."""
     d = tmp_path_factory.mktemp("eval") / "static_top_0.3"
-    return synthesise_flight(d, "static_top", 0.3, duration_s=2.5, physics_step_s=0.01,
+    return synthesise_flight(d, "static_top", 0.3, duration_s=2.0, physics_step_s=0.01,
                              dw_set="controller")  # fmt: skip
 
 
