@@ -37,16 +37,27 @@ from groundstation.messages import (
     VehicleState,
     Verdict,
 )
-from groundstation.processes.common import ProcessArgs, set_niceness
-from groundstation.processes.graph import LAUNCHER, SUPERVISOR_NICE, ProcessSpec, process_graph
+from groundstation.processes.common import ProcessArgs, set_niceness, set_realtime
+from groundstation.processes.graph import (
+    LAUNCHER,
+    LAUNCHER_PRIORITY,
+    SUPERVISOR_NICE,
+    ProcessSpec,
+    process_graph,
+)
 from groundstation.processes.viewer import recording_path
 from groundstation.run_summary import FlightReport, TimingCollector, summarize
 from models.flightlog import FlightLogWriter, flight_meta
 
 LOOP_PERIOD_S = 0.02
+MAX_RESTARTS = 1
 LAUNCHER_NICE = SUPERVISOR_NICE
 SEEN_FRESH_S = 0.5
 READY_STATES = ("ready", "flying", "landing")
+VERDICT_GRACE = 3.0
+"""The launcher ends a flight for want of verdicts only after VERDICT_GRACE x valid_for_s: the
+controllers and radios enforce the verdict heartbeat themselves, strictly; the launcher only
+sequences, and a stall of its own must not look like a silent supervisor."""
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -58,6 +69,7 @@ class LaunchOptions:
     connect_timeout_s: float = 180.0
     shutdown_timeout_s: float = 5.0
     raise_priority: bool = True
+    realtime: bool = True
     say: Callable[[str], None] = lambda line: None
     on_phase: Callable[[str, Launcher], None] | None = None
 
@@ -68,6 +80,7 @@ class Child:
     popen: subprocess.Popen
     output: Path
     exit_code: int | None = None
+    restarts: int = 0
 
 
 @dataclass
@@ -128,23 +141,28 @@ class Launcher:
 
     def _args(self, spec: ProcessSpec) -> ProcessArgs:
         nice = spec.nice if self.options.raise_priority else 0
+        realtime = spec.realtime if self.options.realtime else 0
         return ProcessArgs(
             self.config.source, self.run_dir, spec.name, spec.target, self.clock.epoch_s,
-            "monotonic", self.ipc_dir, os.getpid(), nice,
+            "monotonic", self.ipc_dir, os.getpid(), nice, realtime,
         )  # fmt: skip
 
     def start(self) -> None:
+        for spec in self.specs:
+            self._spawn(spec)
+
+    def _spawn(self, spec: ProcessSpec) -> None:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO_ROOT), env.get("PYTHONPATH")]))
-        for spec in self.specs:
-            out = self.run_dir / f"{spec.name}.out"
-            with out.open("wb") as fh:
-                popen = subprocess.Popen(
-                    [sys.executable, "-m", spec.module, *self._args(spec).argv()],
-                    stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                    cwd=REPO_ROOT, env=env,
-                )  # fmt: skip
-            self.children[spec.name] = Child(spec, popen, out)
+        out = self.run_dir / f"{spec.name}.out"
+        with out.open("ab") as fh:
+            popen = subprocess.Popen(
+                [sys.executable, "-m", spec.module, *self._args(spec).argv()],
+                stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                cwd=REPO_ROOT, env=env,
+            )  # fmt: skip
+        restarts = self.children[spec.name].restarts + 1 if spec.name in self.children else 0
+        self.children[spec.name] = Child(spec, popen, out, restarts=restarts)
 
     def pid(self, name: str) -> int:
         return self.children[name].popen.pid
@@ -154,13 +172,22 @@ class Launcher:
         os.kill(self.pid(name), sig)
 
     def _poll_children(self) -> str:
-        for name, child in self.children.items():
-            if child.exit_code is None and child.popen.poll() is not None:
-                child.exit_code = child.popen.returncode
-                self._event("process_exit", "", f"{name} exited with code {child.exit_code}")
-                return f"process {name} exited (code {child.exit_code})"
+        """Reason to abort if a child exited or failed ("" if none). A restartable child
+        (bus, radio, mocap: no state of their own) is started again, once, at once: a radio
+        that stays dead leaves its vehicles holding their last thrust until the firmware's
+        2 s watchdog."""
+        reason = ""
+        for name, child in list(self.children.items()):
+            if child.exit_code is not None or child.popen.poll() is None:
+                continue
+            child.exit_code = child.popen.returncode
+            self._event("process_exit", "", f"{name} exited with code {child.exit_code}")
+            reason = reason or f"process {name} exited (code {child.exit_code})"
+            if child.spec.restartable and child.restarts < MAX_RESTARTS and self.interrupts < 2:
+                self._spawn(child.spec)
+                self._event("process_restart", "", f"{name} started again")
         failed = [n for n, s in self.seen.process_state.items() if s == "failed"]
-        return f"process {failed[0]} failed" if failed else ""
+        return reason or (f"process {failed[0]} failed" if failed else "")
 
     def cpu_seconds(self) -> dict[str, float]:
         """CPU time [s] each running child has used so far (Linux /proc; empty elsewhere)."""
@@ -225,9 +252,10 @@ class Launcher:
             for v, s in fresh.items()
         )
         v = self.seen.verdict
-        level = v.level if v is not None and now - v.t_s <= v.valid_for_s else None
-        abort = self.abort_reason or self._poll_children()
-        self.abort_reason = abort
+        level = v.level if v is not None and now - v.t_s <= VERDICT_GRACE * v.valid_for_s else None
+        abort = self._poll_children()
+        self.abort_reason = self.abort_reason or abort
+        abort = self.abort_reason
         return sq.SequenceInputs(now, ready and seen_all, level, landed, abort)
 
     @property
@@ -238,6 +266,7 @@ class Launcher:
         previous = signal.signal(signal.SIGINT, self._interrupt)
         say = self.options.say
         niceness = os.getpriority(os.PRIO_PROCESS, 0)
+        policy = os.sched_getscheduler(0), os.sched_getparam(0)
         if self.options.raise_priority:
             set_niceness(LAUNCHER_NICE)
         try:
@@ -250,6 +279,8 @@ class Launcher:
             self._fly(say)
         finally:
             signal.signal(signal.SIGINT, previous)
+            if self.options.realtime:
+                _restore_scheduling(*policy)
             if self.options.raise_priority:
                 set_niceness(niceness)
             self._finish_phase()
@@ -265,6 +296,8 @@ class Launcher:
                          codes, rec, aborted or self.abort_reason, cpu)  # fmt: skip
 
     def _fly(self, say) -> None:
+        if self.options.realtime:
+            set_realtime(LAUNCHER_PRIORITY)
         t_next = self.clock.now()
         while not self.state.finished and self.interrupts < 2:
             self.clock.sleep_until(t_next)
@@ -316,6 +349,14 @@ class Launcher:
     def _close_bus(self) -> None:
         if hasattr(self, "bus"):
             self.bus.close()
+
+
+def _restore_scheduling(policy: int, param) -> None:
+    try:
+        for tid in (int(t) for t in os.listdir("/proc/self/task")):
+            os.sched_setscheduler(tid, policy, param)
+    except (OSError, AttributeError):
+        pass
 
 
 def _fresh_dir(root: Path, formation: str) -> Path:

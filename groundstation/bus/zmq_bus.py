@@ -83,6 +83,21 @@ class DropCounts:
         return self.malformed + self.misplaced
 
 
+def wait_readable(socket: zmq.Socket, timeout_s: float) -> bool:
+    """True when ``socket`` has a frame within ``timeout_s`` [s]. zmq polls in whole
+    milliseconds (a shorter timeout would return at once and make a caller spin), so the
+    sub-millisecond remainder is slept."""
+    if timeout_s <= 0.0:
+        return bool(socket.poll(0))
+    whole_ms = int(timeout_s * 1000.0)
+    if whole_ms and socket.poll(whole_ms):
+        return True
+    rest = timeout_s - whole_ms / 1000.0
+    if rest > 0.0:
+        time.sleep(rest)
+    return bool(socket.poll(0))
+
+
 class Publisher:
     """Publishes messages on their topics; assigns per-publisher sequence numbers."""
 
@@ -155,8 +170,8 @@ class Subscriber:
             try:
                 data = self.socket.recv(zmq.NOBLOCK)
             except zmq.Again:
-                remaining_ms = (deadline - time.monotonic()) * 1000.0
-                if remaining_ms <= 0 or not self.socket.poll(remaining_ms):
+                remaining_s = deadline - time.monotonic()
+                if remaining_s <= 0 or not wait_readable(self.socket, remaining_s):
                     return None
                 continue
             msg = self._accept(data)

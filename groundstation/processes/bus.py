@@ -16,7 +16,7 @@ def main(ctx: ProcessContext) -> None:
     forwarder = Forwarder(ctx.address, ctx.curve)
     forwarder.start()
     try:
-        ctx.heartbeat("ready", force=True)
+        ctx.ready()
         while ctx.running and forwarder.alive:
             time.sleep(0.05)
             ctx.heartbeat()

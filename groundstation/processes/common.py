@@ -47,6 +47,7 @@ class ProcessArgs:
     ipc_dir: Path | None = None
     parent_pid: int | None = None
     nice: int = 0
+    realtime: int = 0
 
     def argv(self) -> list[str]:
         """The command-line arguments that parse back into these."""
@@ -62,6 +63,8 @@ class ProcessArgs:
             out += ["--parent-pid", str(self.parent_pid)]
         if self.nice:
             out += ["--nice", str(self.nice)]
+        if self.realtime:
+            out += ["--realtime", str(self.realtime)]
         return out
 
 
@@ -76,18 +79,19 @@ def parse_args(argv: Sequence[str] | None, kind: str) -> ProcessArgs:
     p.add_argument("--ipc-dir", type=Path, default=None, help="ipc socket directory")
     p.add_argument("--parent-pid", type=int, default=None, help="launcher pid")
     p.add_argument("--nice", type=int, default=0, help="scheduling niceness (0: unchanged)")
+    p.add_argument("--realtime", type=int, default=0, help="SCHED_FIFO priority (0: none)")
     a = p.parse_args(argv)
     return ProcessArgs(
-        a.config, a.run_dir, a.name, a.target, a.epoch, a.clock, a.ipc_dir, a.parent_pid, a.nice
-    )
+        a.config, a.run_dir, a.name, a.target, a.epoch, a.clock, a.ipc_dir, a.parent_pid,
+        a.nice, a.realtime,
+    )  # fmt: skip
 
 
 class ProcessContext:
     """A process's shell: config, clock, bus (publisher), flight log, heartbeat, events."""
 
     def __init__(self, args: ProcessArgs, curve_server: bool = False) -> None:
-        if args.nice:
-            set_niceness(args.nice)
+        self.scheduling = "nice" if args.nice and set_niceness(args.nice) else "default"
         self.args = args
         self.name = args.name
         self.config = load_config(args.config)
@@ -119,6 +123,12 @@ class ProcessContext:
     @property
     def running(self) -> bool:
         return not self.stopping and not self.orphaned
+
+    def ready(self) -> None:
+        """Report ready; from here on run with real-time priority if the launcher asked."""
+        if self.args.realtime:
+            self.scheduling = set_realtime(self.args.realtime) or self.scheduling
+        self.heartbeat("ready", force=True)
 
     def heartbeat(self, state: str | None = None, force: bool = False) -> None:
         """Publish a Heartbeat if HEARTBEAT_PERIOD_S passed (or ``force``/state change)."""
@@ -156,6 +166,22 @@ class ProcessContext:
     def close(self) -> None:
         self.log.close()
         self.bus.close()
+
+
+def set_realtime(priority: int) -> str:
+    """SCHED_FIFO at ``priority`` for every thread of this process (zmq's I/O threads too:
+    a message is only as fast as the thread that moves it); "" when refused (logged)."""
+    try:
+        threads = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        threads = [0]
+    try:
+        for tid in threads:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as exc:
+        log.warning("SCHED_FIFO %d refused (%s); keeping the niceness", priority, exc)
+        return ""
+    return f"fifo {priority}"
 
 
 def set_niceness(value: int) -> bool:

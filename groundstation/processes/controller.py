@@ -36,7 +36,7 @@ from groundstation.messages import (
 from groundstation.processes.common import ProcessContext, main_of
 from groundstation.sequence import DescentReference, control_mode, on_floor
 
-OWN_STALE_FACTOR = 3.0
+OWN_STALE_FACTOR = 1.5
 NEIGHBOUR_STALE_S = 0.5
 PHASE_STALE_S = 1.0
 VIEW_PERIOD_S = 0.05
@@ -47,17 +47,31 @@ _STATUS = {"ok": "ok", "late_fallback": "fallback_plan", "fallback_plan": "fallb
 
 
 class GridReference:
-    """A reference tabulated every ``dt_s`` and interpolated linearly (about 10 us per
-    horizon instead of evaluating the trajectory); (n, 6) [p, v] like the original."""
+    """A reference tabulated every ``dt_s`` and interpolated linearly: (n, 6) [p, v] at
+    ``t0 + k step_s`` like the original's ``sample``, in a few microseconds when step_s is a
+    multiple of dt_s (two strided slices instead of evaluating the trajectory)."""
 
     def __init__(self, reference, dt_s: float = GRID_S, pad_s: float = 5.0) -> None:
         self.dt_s = dt_s
         self.times = np.arange(0.0, reference.duration_s + pad_s, dt_s)
         self.table = reference.sample(self.times)
         self.duration_s = reference.duration_s
+        self._last = len(self.times) - 1
 
     def sample(self, times: np.ndarray) -> np.ndarray:
-        x = np.clip(np.asarray(times, dtype=float) / self.dt_s, 0.0, len(self.times) - 1.000001)
+        times = np.asarray(times, dtype=float)
+        stride = (times[1] - times[0]) / self.dt_s if times.size > 1 else 0.0
+        k = round(stride)
+        x0 = times[0] / self.dt_s
+        i0 = int(x0)
+        end = i0 + k * (times.size - 1) + 1
+        if abs(stride - k) > 1e-9 or k < 1 or x0 < 0.0 or end >= self._last:
+            return self._general(times)
+        f = x0 - i0
+        return self.table[i0:end:k] * (1.0 - f) + self.table[i0 + 1 : end + 1 : k] * f
+
+    def _general(self, times: np.ndarray) -> np.ndarray:
+        x = np.clip(times / self.dt_s, 0.0, self._last - 1e-6)
         i = x.astype(int)
         f = (x - i)[:, None]
         return self.table[i] * (1.0 - f) + self.table[i + 1] * f
@@ -211,7 +225,7 @@ def main(ctx: ProcessContext) -> None:
         controller, reference, cfg.vehicles[vehicle].pad_m[2], cfg.supervisor.failsafe, stale
     )
     inputs = Inputs(ctx, vehicle)
-    ctx.heartbeat("ready", force=True)
+    ctx.ready()
     ticker = Ticker(period, ctx.clock.now())
     last_view = last_timing = -math.inf
     while ctx.running:
@@ -249,7 +263,7 @@ def main(ctx: ProcessContext) -> None:
             publish = t_start - last_timing >= TIMING_PERIOD_S
             last_timing = t_start if publish else last_timing
             _timing(ctx, vehicle, ticker, t_start, t_done, state_t, tick, publish)
-        if tick.reference_now is not None and tick.mode == "track":
+        if tick.reference_now is not None and tick.mode == "track" and ticker.ticks % 4 == 0:
             ctx.log.append_reference(
                 t_start, vehicle, tick.reference_now[:3], tick.reference_now[3:]
             )

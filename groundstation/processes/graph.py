@@ -8,9 +8,14 @@ process, because one solve takes about 1 ms and a radio carrying two vehicles at
 would need 80-100 % of one core for them in one process (docs/runtime.md, "Why a
 controller process per vehicle").
 
-``nice`` is the scheduling priority the launcher asks for: the processes on the path from
-mocap to the radio (and the simulated world) get ``REALTIME_NICE`` so that other work on the
-machine cannot starve them; the supervisor a little less; the viewer none.
+Scheduling (once a process is ready; before that it only has niceness ``REALTIME_NICE``,
+so that building controllers does not starve the machine): every process on the path from
+mocap to the radio, the simulated world and the supervisor run SCHED_FIFO, so that other work
+on the machine cannot delay them, where the system allows it (else they keep the niceness).
+When the machine is saturated the more important one wins: the plant (the physical world:
+if it fell behind every mocap frame would be late) > supervisor (its verdicts keep everyone
+flying) > launcher > bus, mocap, radios > controllers. Each sleeps between events; the
+viewer gets nothing special.
 """
 
 from __future__ import annotations
@@ -19,19 +24,27 @@ from dataclasses import dataclass
 
 LAUNCHER = "launcher"
 REALTIME_NICE = -10
+CONTROLLER_PRIORITY = 50
+REALTIME_PRIORITY = 51
+SUPERVISOR_PRIORITY = 53
+PLANT_PRIORITY = 55
+LAUNCHER_PRIORITY = 52
 SUPERVISOR_NICE = -5
 
 
 @dataclass(frozen=True)
 class ProcessSpec:
     """``module`` runs it (python -m); ``target`` is its vehicle or radio; ``critical``: the
-    supervisor lands the team when it falls silent."""
+    supervisor lands the team when it falls silent; ``restartable``: it keeps no state, so
+    the launcher starts it again if it dies in flight."""
 
     name: str
     module: str
     target: str = ""
     critical: bool = True
     nice: int = 0
+    realtime: int = 0
+    restartable: bool = False
 
 
 def controller_name(vehicle: str) -> str:
@@ -40,19 +53,35 @@ def controller_name(vehicle: str) -> str:
 
 def process_graph(config) -> list[ProcessSpec]:
     """Every process of the flight, in start order (the bus first)."""
-    rt = REALTIME_NICE
-    specs = [ProcessSpec("bus", "groundstation.processes.bus", nice=rt)]
+    rt = {"nice": REALTIME_NICE, "realtime": REALTIME_PRIORITY}
+    specs = [ProcessSpec("bus", "groundstation.processes.bus", restartable=True, **rt)]
     if config.mocap.source == "mock":
-        specs.append(ProcessSpec("plant", "groundstation.processes.plant", nice=rt))
+        specs.append(
+            ProcessSpec("plant", "groundstation.processes.plant", nice=-10, realtime=PLANT_PRIORITY)
+        )
     specs += [
-        ProcessSpec("mocap", "groundstation.processes.mocap", nice=rt),
-        ProcessSpec("supervisor", "groundstation.processes.supervisor", nice=SUPERVISOR_NICE),
+        ProcessSpec("mocap", "groundstation.processes.mocap", restartable=True, **rt),
+        ProcessSpec(
+            "supervisor",
+            "groundstation.processes.supervisor",
+            nice=SUPERVISOR_NICE,
+            realtime=SUPERVISOR_PRIORITY,
+        ),  # fmt: skip
     ]
     specs += [
-        ProcessSpec(controller_name(v), "groundstation.processes.controller", v, nice=rt)
+        ProcessSpec(
+            controller_name(v),
+            "groundstation.processes.controller",
+            v,
+            nice=REALTIME_NICE,
+            realtime=CONTROLLER_PRIORITY,
+        )  # fmt: skip
         for v in config.vehicle_names
     ]
-    specs += [ProcessSpec(r, "groundstation.processes.radio", r, nice=rt) for r in config.radios]
+    specs += [
+        ProcessSpec(r, "groundstation.processes.radio", r, restartable=True, **rt)
+        for r in config.radios
+    ]
     if config.viewer.mode != "off":
         specs.append(ProcessSpec("viewer", "groundstation.processes.viewer", critical=False))
     return specs

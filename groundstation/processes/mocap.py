@@ -56,7 +56,7 @@ def main(ctx: ProcessContext) -> None:
     bodies = {v: cfg.vehicles[v].mocap_body for v in cfg.vehicle_names}
     source = registry.mocap_source(cfg, registry.EdgeContext(ctx.bus, ctx.pub, ctx.clock))
     estimator = StateEstimator(bodies, cfg.plant.mocap.velocity_cutoff_hz)
-    ctx.heartbeat("ready", force=True)
+    ctx.ready()
     try:
         while ctx.running:
             ctx.heartbeat()

@@ -18,12 +18,14 @@ from __future__ import annotations
 from drivers.radio.setpoint import Setpoint
 from groundstation import compose
 from groundstation.bus import topics
+from groundstation.bus.zmq_bus import wait_readable
 from groundstation.messages import LinkSetpoint, MocapFrame
 from groundstation.processes.common import ProcessContext, main_of
 from models.plant.link import CommandChannel
 from models.plant.sensors import MocapSensor
 
 MAX_WAIT_S = 0.01
+MIN_WAIT_S = 0.0002  # never spin (this process may run with real-time priority)
 
 
 class World:
@@ -102,10 +104,10 @@ def _frame_message(frame, offset_s: float, seq: int) -> MocapFrame:
 def main(ctx: ProcessContext) -> None:
     sub = ctx.bus.subscriber(topics.stream_prefix("setpoint"), expect=LinkSetpoint)
     world = World(ctx.config, offset_s=max(ctx.clock.now(), 0.0))
-    ctx.heartbeat("ready", force=True)
+    ctx.ready()
     while ctx.running:
-        wait_s = min(max(world.next_due_s() - ctx.clock.now(), 0.0), MAX_WAIT_S)
-        if sub.socket.poll(wait_s * 1e3):
+        wait_s = min(max(world.next_due_s() - ctx.clock.now(), MIN_WAIT_S), MAX_WAIT_S)
+        if wait_readable(sub.socket, wait_s):
             for msg in sub.drain():
                 world.send(msg)
         events, frames = world.advance(ctx.clock.now())

@@ -105,7 +105,7 @@ def main(ctx: ProcessContext) -> None:
     guard = LinkGuard(vehicles, period, cfg.supervisor.failsafe)
     verdict: Verdict | None = None
     last_stats = -math.inf
-    ctx.heartbeat("ready", force=True)
+    ctx.ready()
     try:
         while ctx.running:
             ready = dict(poller.poll(timeout=period * 1e3))

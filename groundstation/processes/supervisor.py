@@ -27,7 +27,7 @@ def main(ctx: ProcessContext) -> None:
     memory = rules.Memory()
     level, reasons = "", ()
     period = cfg.supervisor.verdict_period_s
-    ctx.heartbeat("ready", force=True)
+    ctx.ready()
     t_next = ctx.clock.now()
     while ctx.running:
         ctx.clock.sleep_until(t_next)

@@ -33,7 +33,7 @@ def main(ctx: ProcessContext) -> None:
         cfg, ctx.args.run_dir.name, path=recording_path(cfg, ctx.args.run_dir)
     )
     throttled = ThrottledView(view, rate_hz=cfg.viewer.rate_hz)
-    ctx.heartbeat("ready", force=True)
+    ctx.ready()
 
     def next_message():
         ctx.heartbeat()
