@@ -1,8 +1,7 @@
 """Commands that need more than the simulator: each registers itself with the CLI.
 
-``dry-run`` flies the main job. Until the process graph (groundstation/launch.py) is wired in,
-it runs the most complete end-to-end flight the project has, the in-process closed loop of the
-same controllers and plant, and says so.
+``dry-run`` flies the main job through the process graph (groundstation/launch.py) on mock
+hardware; ``fly`` flies whatever hardware the config names.
 """
 
 from __future__ import annotations
@@ -10,33 +9,37 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import groundstation.campaign.cli  # noqa: F401  (registers the campaign command)
 from groundstation.cli import DEFAULT_CONFIG, command
 
 
-def _dry_run_arguments(p: argparse.ArgumentParser) -> None:
+def _flight_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", nargs="?", type=Path, default=DEFAULT_CONFIG)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--run-dir", type=Path, default=Path("runs") / "dry-run")
+    p.add_argument(
+        "--run-root", type=Path, default=None,
+        help="put the run folder here (default: the config's logging.directory)",
+    )  # fmt: skip
+    p.add_argument("--viewer", choices=("save", "spawn", "off"), default=None,
+                   help="override the config's viewer mode")  # fmt: skip
+    p.add_argument("--no-realtime", action="store_true",
+                   help="do not ask for real-time scheduling (SCHED_FIFO)")  # fmt: skip
 
 
-@command("dry-run", "fly the tight formation on mock hardware and print a summary")
+def _fly(args: argparse.Namespace, mock_only: bool) -> int:
+    from groundstation.launch import run_cli
+
+    return run_cli(args.config, args.viewer, args.run_root, not args.no_realtime, mock_only)
+
+
+@command("dry-run", "fly the tight formation through the process graph on mock hardware")
 def dry_run(args: argparse.Namespace) -> int:
-    from groundstation.config import load_config
-    from groundstation.sim import simulate
-    from groundstation.summary import format_sim_summary
-
-    config = load_config(args.config)
-    print(
-        "dry-run: the process graph is not wired in yet; flying the same controllers and "
-        "mock plant in the in-process closed loop instead",
-        flush=True,
-    )
-    print("(the first run compiles each controller's C code, later runs reuse it)", flush=True)
-    log_dir = args.run_dir / "log"
-    result = simulate(config, seed=args.seed, log_dir=log_dir)
-    print(format_sim_summary(result))
-    print(f"flight log: {log_dir}")
-    return 0
+    return _fly(args, mock_only=True)
 
 
-dry_run.add_arguments = _dry_run_arguments
+@command("fly", "fly a setup through the process graph (the hardware its config names)")
+def fly(args: argparse.Namespace) -> int:
+    return _fly(args, mock_only=False)
+
+
+dry_run.add_arguments = _flight_arguments
+fly.add_arguments = _flight_arguments

@@ -1,0 +1,247 @@
+"""Campaign files: studies over scenarios and controllers, expanded into trials.
+
+A campaign file (``config/campaigns/*.toml``, ``schema_version = 1``) lists studies. A study
+flies each of its ``variants`` on the ``vary`` role (or on every vehicle: ``vary = "all"``) of
+each of its scenarios, the other roles flying their ``fixed`` variant (the scenario's own
+controller when not listed), ``trials`` times with seeds ``first_seed, first_seed + 1, ...``
+(the same seeds in every case, so cases are compared on the same turbulence, sensor noise and
+latency jitter). See config/campaigns/paper.toml for every key.
+
+The file itself is checked strictly (ConfigError naming file and key). What a study names,
+scenarios, roles and controller variants, is checked per case when the campaign is expanded:
+a case that cannot be flown becomes trials that carry the error, so the rest of the campaign
+still runs and the summary reports it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+from groundstation.campaign.scenarios import Scenario, load_scenario
+from groundstation.control.settings import VARIANTS
+from models.schema import ConfigError, bounded, build, check_schema_version, read_toml
+
+SCHEMA_VERSION = 1
+NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+PaperStudy = Literal["", "centre", "bottom", "tight"]
+
+
+@dataclass(frozen=True)
+class Study:
+    """One ``[[studies]]`` entry."""
+
+    name: str = bounded(doc="study id, [A-Za-z0-9][A-Za-z0-9_.-]*")
+    scenarios: tuple[str, ...] = bounded(doc="scenario names (files in scenario_dir) or paths")
+    variants: tuple[str, ...] = bounded(doc="controller variants flown on the vary role")
+    vary: str = bounded("all", doc="role that flies each variant, or all")
+    fixed: dict[str, str] = bounded({}, doc="role -> variant of the other roles")
+    title: str = bounded("", doc="heading in the report")
+    paper: PaperStudy = bounded("", doc="the paper's study this reproduces (report)")
+    time_history: str = bounded("", doc="variant whose first trial is plotted over time")
+
+
+@dataclass(frozen=True)
+class _CampaignFile:
+    schema_version: int
+    name: str
+    studies: tuple[Study, ...]
+    description: str = ""
+    trials: int = bounded(5, ge=1, le=1000)
+    first_seed: int = bounded(1, ge=0, le=2**31)
+    scenario_dir: Path = Path("../scenarios")
+    flight_logs: Literal["all", "first", "none"] = "all"
+    trajectory: dict[str, Any] = field(default_factory=dict)
+    plant: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A loaded campaign file. ``overrides`` are tables laid over every scenario's."""
+
+    name: str
+    path: Path
+    description: str
+    studies: tuple[Study, ...]
+    trials: int
+    first_seed: int
+    scenario_dir: Path
+    flight_logs: str
+    overrides: dict[str, dict[str, Any]]
+
+    @property
+    def seeds(self) -> tuple[int, ...]:
+        return tuple(range(self.first_seed, self.first_seed + self.trials))
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """One trial: a case (study, scenario, variant) and a seed. ``error`` is set when the case
+    cannot be flown (then nothing is simulated). ``controllers``: role -> variant."""
+
+    trial_id: str
+    study: str
+    scenario: str
+    variant: str
+    seed: int
+    scenario_path: Path | None
+    controllers: tuple[tuple[str, str], ...]
+    overrides: str  # JSON of the campaign's tables laid over the scenario
+    campaign_path: Path
+    keep_log: bool
+    error: str = ""
+
+    @property
+    def case(self) -> tuple[str, str, str]:
+        return (self.study, self.scenario, self.variant)
+
+    @property
+    def spec_hash(self) -> str:
+        """Changes when anything that decides the flight changes (files, controllers, seed)."""
+        files = [self.scenario_path] if self.scenario_path else []
+        if self.scenario_path and self.scenario_path.is_file():
+            base = read_toml(self.scenario_path).get("base")
+            if isinstance(base, str):
+                files.append((self.scenario_path.parent / base).resolve())
+        digest = hashlib.sha256()
+        for f in files:
+            digest.update(f.read_bytes() if f.is_file() else b"missing")
+        digest.update(repr((self.controllers, self.seed, self.overrides, self.error)).encode())
+        return digest.hexdigest()[:16]
+
+
+def load_campaign(path: str | Path) -> Campaign:
+    """Read and check a campaign file (not yet its scenarios: see :func:`expand`)."""
+    path = Path(path).resolve()
+    data = read_toml(path)
+    check_schema_version(data, path, SCHEMA_VERSION)
+    raw = build(_CampaignFile, data, path)
+    if not NAME.fullmatch(raw.name):
+        raise ConfigError(path, "name", "must match [A-Za-z0-9][A-Za-z0-9_.-]*")
+    if not raw.studies:
+        raise ConfigError(path, "studies", "lists no study")
+    seen: set[str] = set()
+    for i, study in enumerate(raw.studies):
+        key = f"studies[{i}]"
+        if not NAME.fullmatch(study.name):
+            raise ConfigError(path, f"{key}.name", "must match [A-Za-z0-9][A-Za-z0-9_.-]*")
+        if study.name in seen:
+            raise ConfigError(path, f"{key}.name", f"study {study.name!r} is defined twice")
+        seen.add(study.name)
+        for what in ("scenarios", "variants"):
+            if not getattr(study, what):
+                raise ConfigError(path, f"{key}.{what}", "is empty")
+        if study.vary in study.fixed:
+            raise ConfigError(path, f"{key}.fixed.{study.vary}", "is the role that varies")
+    overrides = {k: v for k, v in (("trajectory", raw.trajectory), ("plant", raw.plant)) if v}
+    return Campaign(
+        raw.name,
+        path,
+        raw.description,
+        raw.studies,
+        raw.trials,
+        raw.first_seed,
+        (path.parent / raw.scenario_dir).resolve(),
+        raw.flight_logs,
+        overrides,
+    )
+
+
+def scenario_path(campaign: Campaign, name: str) -> Path:
+    """A scenario named in a study: a file in scenario_dir, or a path (from the campaign)."""
+    if name.endswith(".toml") or "/" in name:
+        return (campaign.path.parent / name).resolve()
+    return campaign.scenario_dir / f"{name}.toml"
+
+
+def expand(campaign: Campaign) -> list[TrialSpec]:
+    """Every trial of the campaign, in file order; unflyable cases carry their error."""
+    specs: list[TrialSpec] = []
+    scenarios: dict[str, Scenario | str] = {}
+    overrides = json.dumps(campaign.overrides, sort_keys=True)
+    for study in campaign.studies:
+        for name in study.scenarios:
+            if name not in scenarios:
+                scenarios[name] = _load(campaign, name)
+            loaded = scenarios[name]
+            for variant in study.variants:
+                controllers, error = (), loaded if isinstance(loaded, str) else ""
+                if not error:
+                    controllers, error = _assign(study, loaded, variant)
+                for k, seed in enumerate(campaign.seeds):
+                    keep = campaign.flight_logs == "all" or (
+                        campaign.flight_logs == "first" and k == 0
+                    )
+                    specs.append(
+                        TrialSpec(
+                            trial_id=f"{study.name}__{_short(name)}__{variant}__s{seed}",
+                            study=study.name,
+                            scenario=_short(name),
+                            variant=variant,
+                            seed=seed,
+                            scenario_path=None
+                            if isinstance(loaded, str)
+                            else scenario_path(campaign, name),
+                            controllers=controllers,
+                            overrides=overrides,
+                            campaign_path=campaign.path,
+                            keep_log=keep,
+                            error=error,
+                        )
+                    )
+    return specs
+
+
+def _short(name: str) -> str:
+    """A scenario's name in trial ids: the file name without .toml."""
+    return Path(name).name.removesuffix(".toml")
+
+
+def _load(campaign: Campaign, name: str) -> Scenario | str:
+    path = scenario_path(campaign, name)
+    if not path.is_file():
+        return f"scenario {name!r} not found ({path})"
+    try:
+        return load_scenario(path, campaign.overrides, campaign.path)
+    except ConfigError as exc:
+        return f"scenario {name!r}: {exc}"
+
+
+def _assign(
+    study: Study, scenario: Scenario, variant: str
+) -> tuple[tuple[tuple[str, str], ...], str]:
+    """role -> variant for one case, or the reason the case cannot be flown."""
+    roles = list(scenario.roles)
+    listed = ", ".join(roles)
+    chosen = {role: scenario.config.controller_for(v).variant for role, v in scenario.roles.items()}
+    if study.vary == "all":
+        chosen = dict.fromkeys(roles, variant)
+    elif study.vary in chosen:
+        chosen[study.vary] = variant
+    else:
+        return (), f"role {study.vary!r} not in scenario {scenario.name} (roles: {listed})"
+    for role, v in study.fixed.items():
+        if role not in chosen:
+            return (), f"role {role!r} not in scenario {scenario.name} (roles: {listed})"
+        chosen[role] = v
+    for role, v in chosen.items():
+        if v not in VARIANTS:
+            return (), f"unknown controller {v!r} for {role} (variants: {', '.join(VARIANTS)})"
+    return tuple(chosen.items()), ""
+
+
+def flight_config(spec: TrialSpec):
+    """The FlightConfig a trial flies: its scenario with the campaign's tables and the case's
+    controllers (raises ConfigError or KeyError when the files changed since expansion)."""
+    overrides = json.loads(spec.overrides)
+    scenario = load_scenario(spec.scenario_path, overrides, spec.campaign_path)
+    config = scenario.config
+    controllers = dict(config.controllers)
+    for role, variant in spec.controllers:
+        vehicle = scenario.roles[role]
+        controllers[vehicle] = replace(controllers[vehicle], variant=variant)
+    return scenario, replace(config, controllers=controllers)

@@ -1,0 +1,70 @@
+"""``python -m groundstation campaign <file>``: run a campaign file, resumably, in parallel.
+
+Exit status 0 when every trial is ok, 1 when some failed (they are listed, and in the
+summary), 2 for a bad campaign file (groundstation.cli).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from groundstation.cli import command
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError("must be at least 1")
+    return value
+
+
+def _arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("campaign", type=Path, help="campaign file (config/campaigns/*.toml)")
+    p.add_argument("--workers", type=_positive, default=None, help="processes (default: cores)")
+    p.add_argument(
+        "--out", type=Path, default=None, help="output directory (default: runs/campaigns/<name>)"
+    )
+    p.add_argument("--fresh", action="store_true", help="rerun trials that already have records")
+    p.add_argument(
+        "--report",
+        type=Path,
+        default=None,
+        help="also write the results report here (e.g. docs/results.md; its figures go to "
+        "the figures/ folder beside it)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+@command("campaign", "run a campaign of simulated trials (resumable) and write its summary")
+def run(args: argparse.Namespace) -> int:
+    from groundstation.campaign import load_campaign, run_campaign
+    from groundstation.campaign.report import summary, throughput_line, write_results
+
+    campaign = load_campaign(args.campaign)
+    out = args.out or Path("runs") / "campaigns" / campaign.name
+    _say(f"campaign {campaign.name}: {args.campaign} -> {out}")
+    result = run_campaign(
+        campaign, out, workers=args.workers, progress=not args.no_progress, fresh=args.fresh
+    )
+    data = summary(result)
+    _say(
+        f"{result.flown} trials flown, {result.skipped} already recorded; "
+        f"{data['ok']} of {data['trials']} ok"
+    )
+    _say(throughput_line(data["throughput"]))
+    for e in data["errors"]:
+        _say(f"  error: {e['trial_id']}: {e['error']}")
+    _say(f"summary: {out / 'summary.md'}; trials: {out / 'trials.csv'}")
+    if args.report is not None:
+        _say(f"report: {write_results(result, args.report)}")
+    return 0 if not data["errors"] else 1
+
+
+run.add_arguments = _arguments
+
+
+def _say(line: str) -> None:
+    sys.stdout.write(line + "\n")
+    sys.stdout.flush()
