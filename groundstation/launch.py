@@ -28,6 +28,7 @@ from groundstation.bus import topics
 from groundstation.bus.curve import load_credentials
 from groundstation.bus.zmq_bus import Bus, address
 from groundstation.clock import MonotonicClock
+from groundstation.compose import SetupError
 from groundstation.config import load_config
 from groundstation.messages import (
     FlightEvent,
@@ -101,6 +102,9 @@ class Launcher:
                 self.config, viewer=replace(self.config.viewer, mode=options.viewer_mode)
             )
         self.specs = process_graph(self.config)
+        self.refs = compose.references(self.config)
+        for vehicle in self.config.vehicle_names:
+            compose.residual_for(self.config, vehicle)  # a missing model: SetupError now
         root = options.run_root or self.config.logging.directory
         self.run_dir = _fresh_dir(Path(root), self.config.formation.name)
         self.ipc_dir = None
@@ -110,7 +114,6 @@ class Launcher:
         self.children: dict[str, Child] = {}
         self.abort_reason = ""
         self.interrupts = 0
-        self.refs = compose.references(self.config)
         self.plan = sq.SequencePlan.from_reference(
             next(iter(self.refs.values())), connect_timeout_s=options.connect_timeout_s
         )
@@ -145,6 +148,7 @@ class Launcher:
         return ProcessArgs(
             self.config.source, self.run_dir, spec.name, spec.target, self.clock.epoch_s,
             "monotonic", self.ipc_dir, os.getpid(), nice, realtime,
+            self.options.viewer_mode or "",
         )  # fmt: skip
 
     def start(self) -> None:
@@ -181,8 +185,9 @@ class Launcher:
             if child.exit_code is not None or child.popen.poll() is None:
                 continue
             child.exit_code = child.popen.returncode
-            self._event("process_exit", "", f"{name} exited with code {child.exit_code}")
-            reason = reason or f"process {name} exited (code {child.exit_code})"
+            why = _last_error(child.output)
+            self._event("process_exit", "", f"{name} exited with code {child.exit_code} {why}")
+            reason = reason or f"process {name} exited (code {child.exit_code}) {why}".strip()
             if child.spec.restartable and child.restarts < MAX_RESTARTS and self.interrupts < 2:
                 self._spawn(child.spec)
                 self._event("process_restart", "", f"{name} started again")
@@ -257,6 +262,12 @@ class Launcher:
         self.abort_reason = self.abort_reason or abort
         abort = self.abort_reason
         return sq.SequenceInputs(now, ready and seen_all, level, landed, abort)
+
+    @property
+    def mock_hardware(self) -> bool:
+        """Every radio is a mock and the mocap source is the mock plant's."""
+        cfg = self.config
+        return cfg.mocap.source == "mock" and all(r.link == "mock" for r in cfg.radios.values())
 
     @property
     def phase(self) -> str:
@@ -351,6 +362,16 @@ class Launcher:
             self.bus.close()
 
 
+def _last_error(output: Path) -> str:
+    """The last exception line a child printed ("" if none)."""
+    try:
+        lines = output.read_text(errors="replace").splitlines()[-40:]
+    except OSError:
+        return ""
+    errors = [ln.strip() for ln in lines if "Error" in ln.split(":", 1)[0]]
+    return errors[-1][:300] if errors else ""
+
+
 def _restore_scheduling(policy: int, param) -> None:
     try:
         for tid in (int(t) for t in os.listdir("/proc/self/task")):
@@ -376,11 +397,23 @@ def launch(options: LaunchOptions) -> FlightReport:
     return Launcher(options).run()
 
 
-def run_cli(config: str | Path, viewer: str | None = None, run_root: str | None = None) -> int:
-    """``groundstation dry-run`` / ``fly``: launch, print progress and the summary; the exit
-    code is 0 when the flight completed."""
-    options = LaunchOptions(Path(config), Path(run_root) if run_root else None, viewer, say=_say)
-    report = launch(options)
+def run_cli(
+    config: str | Path,
+    viewer: str | None = None,
+    run_root: str | Path | None = None,
+    realtime: bool = True,
+    mock_only: bool = False,
+) -> int:
+    """``groundstation dry-run`` / ``fly``: launch, print progress and the summary; exit code
+    0 when the flight completed, 1 when it was aborted. ``mock_only`` refuses a config with
+    real hardware (the dry-run)."""
+    options = LaunchOptions(
+        Path(config), Path(run_root) if run_root else None, viewer, realtime=realtime, say=_say
+    )
+    launcher = Launcher(options)
+    if mock_only and not launcher.mock_hardware:
+        raise SetupError(f"{config}: a dry-run needs mock radios and the mock mocap source")
+    report = launcher.run()
     _say(report.text())
     return 0 if report.completed else 1
 

@@ -15,6 +15,7 @@ a process whose launcher has gone away (``ctx.orphaned``) stops on its own.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import os
 import signal
@@ -48,6 +49,7 @@ class ProcessArgs:
     parent_pid: int | None = None
     nice: int = 0
     realtime: int = 0
+    viewer_mode: str = ""
 
     def argv(self) -> list[str]:
         """The command-line arguments that parse back into these."""
@@ -65,6 +67,8 @@ class ProcessArgs:
             out += ["--nice", str(self.nice)]
         if self.realtime:
             out += ["--realtime", str(self.realtime)]
+        if self.viewer_mode:
+            out += ["--viewer-mode", self.viewer_mode]
         return out
 
 
@@ -80,10 +84,11 @@ def parse_args(argv: Sequence[str] | None, kind: str) -> ProcessArgs:
     p.add_argument("--parent-pid", type=int, default=None, help="launcher pid")
     p.add_argument("--nice", type=int, default=0, help="scheduling niceness (0: unchanged)")
     p.add_argument("--realtime", type=int, default=0, help="SCHED_FIFO priority (0: none)")
+    p.add_argument("--viewer-mode", default="", help="override the config's viewer mode")
     a = p.parse_args(argv)
     return ProcessArgs(
         a.config, a.run_dir, a.name, a.target, a.epoch, a.clock, a.ipc_dir, a.parent_pid,
-        a.nice, a.realtime,
+        a.nice, a.realtime, a.viewer_mode,
     )  # fmt: skip
 
 
@@ -95,6 +100,9 @@ class ProcessContext:
         self.args = args
         self.name = args.name
         self.config = load_config(args.config)
+        if args.viewer_mode:
+            viewer = dataclasses.replace(self.config.viewer, mode=args.viewer_mode)
+            self.config = dataclasses.replace(self.config, viewer=viewer)
         self.clock = make_clock(args.clock, args.epoch_s)
         curve = self.config.bus.curve
         self.curve = load_credentials(curve, server=curve_server) if curve else None

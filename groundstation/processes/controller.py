@@ -43,6 +43,7 @@ VIEW_PERIOD_S = 0.05
 TIMING_PERIOD_S = 0.02
 GRID_S = 0.002
 DEADLINE_MARGIN_MS = 0.3
+BUDGET_FRACTION = 0.8
 _STATUS = {"ok": "ok", "late_fallback": "fallback_plan", "fallback_plan": "fallback_plan"}
 
 
@@ -200,15 +201,21 @@ class Inputs:
         ]  # fmt: skip
 
 
-def _warm_up(controller, reference) -> None:
-    """A few solves before reporting ready (first calls page in code and caches)."""
+def _warm_up(controller, reference, period_s: float, trials: int = 60) -> float:
+    """Solves on a hovering state before reporting ready (the first calls page in code and
+    caches); returns their 95th-percentile time [ms]. It is measured while the rest of the
+    graph starts, so it is pessimistic: main reports it, and warns when it exceeds
+    BUDGET_FRACTION of the period, but the flight's late ticks are the real measure."""
     s = controller.settings
     state = controller.initial_state()
     x = np.r_[reference.sample(np.array([5.0]))[0][:6], 0.0, 0.0, 0.0, 1.0]
-    for k in range(20):
-        t = 5.0 + 0.01 * k
+    times = []
+    for k in range(trials):
+        t = 5.0 + period_s * k
         ref = reference.sample(t + s.step_s * np.arange(s.horizon_steps + 1))
-        state, _ = controller.step(state, x, [], t, ref, measured_t_s=t)
+        state, out = controller.step(state, x, [], t, ref, measured_t_s=t)
+        times.append(out.solve_ms)
+    return float(np.percentile(times[trials // 4 :], 95))
 
 
 def main(ctx: ProcessContext) -> None:
@@ -219,7 +226,12 @@ def main(ctx: ProcessContext) -> None:
     ctx.heartbeat("starting", force=True)
     controller = compose.build_controller(cfg, vehicle)
     reference = GridReference(compose.references(cfg)[vehicle])
-    _warm_up(controller, reference)
+    p95 = _warm_up(controller, reference, period)
+    budget = f"warm solve p95 {p95:.2f} ms of a {period * 1e3:.2f} ms period"
+    if p95 > BUDGET_FRACTION * period * 1e3:
+        ctx.event("solver_budget_warning", vehicle, budget + ": expect late ticks")
+    else:
+        ctx.event("solver_budget", vehicle, budget)
     stale = OWN_STALE_FACTOR * cfg.supervisor.mocap_stale_s
     loop = VehicleLoop(
         controller, reference, cfg.vehicles[vehicle].pad_m[2], cfg.supervisor.failsafe, stale
