@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import groundstation.campaign.cli  # noqa: F401  (registers the campaign command)
 from groundstation.cli import DEFAULT_CONFIG, command
 
 
