@@ -61,12 +61,14 @@ class GridReference:
 
     def sample(self, times: np.ndarray) -> np.ndarray:
         times = np.asarray(times, dtype=float)
-        stride = (times[1] - times[0]) / self.dt_s if times.size > 1 else 0.0
+        n = times.size
+        stride = (times[-1] - times[0]) / (self.dt_s * (n - 1)) if n > 1 else 0.0
         k = round(stride)
         x0 = times[0] / self.dt_s
         i0 = int(x0)
-        end = i0 + k * (times.size - 1) + 1
-        if abs(stride - k) > 1e-9 or k < 1 or x0 < 0.0 or end >= self._last:
+        end = i0 + k * (n - 1) + 1
+        uniform = abs(stride - k) < 1e-6 and abs(times[1] - times[0] - k * self.dt_s) < 1e-9
+        if not uniform or k < 1 or x0 < 0.0 or end >= self._last:
             return self._general(times)
         f = x0 - i0
         return self.table[i0:end:k] * (1.0 - f) + self.table[i0 + 1 : end + 1 : k] * f

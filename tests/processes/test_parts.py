@@ -1,0 +1,279 @@
+"""The socket-free parts of the processes: reference grid, tick timing, control modes, link
+guard, mocap estimation and sources, the plant's world, the registry, arguments, the graph."""
+
+import math
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drivers import registry
+from drivers.mocap.base import MocapError, Quaternion, RigidBody, body_from_xyzw, pose_xyzw
+from drivers.mocap.motioncapture_source import MotionCaptureSource
+from drivers.mocap.replay_source import ReplayMocapSource
+from drivers.radio.mock_link import MockRadioLink
+from drivers.radio.setpoint import Setpoint
+from groundstation import compose
+from groundstation.clock import MonotonicClock, SimulatedClock, make_clock
+from groundstation.config import load_config
+from groundstation.messages import FlightPhase, LinkSetpoint, VehicleState
+from groundstation.processes.common import ProcessArgs, parse_args
+from groundstation.processes.controller import GridReference, Ticker, VehicleLoop
+from groundstation.processes.graph import process_graph, supervised
+from groundstation.processes.mocap import StateEstimator
+from groundstation.processes.plant import World
+from groundstation.processes.radio import CONTROLLER_TIMEOUT_S, LinkGuard
+from models.flightlog import FlightLogWriter
+
+CONFIGS = Path(__file__).parent / "configs"
+CFG = load_config(CONFIGS / "short_istack.toml")
+
+
+def test_grid_reference_matches_the_trajectory():
+    ref = compose.references(CFG)["cf1"]
+    grid = GridReference(ref)
+    offsets = 0.05 * np.arange(21)
+    for t0 in (0.0, 0.0013, 1.77, 4.2, ref.duration_s - 0.3, ref.duration_s + 2.0):
+        assert np.max(np.abs(grid.sample(t0 + offsets) - ref.sample(t0 + offsets))) < 1e-4
+    uneven = np.array([0.3, 0.31, 1.0])
+    assert np.max(np.abs(grid.sample(uneven) - ref.sample(uneven))) < 1e-4
+
+
+def test_ticker_counts_overruns_and_skipped_ticks():
+    t = Ticker(0.0025, now_s=0.0011)
+    assert t.next_s == pytest.approx(0.0025)
+    t.start(0.0026)
+    t.finish(0.0040)  # within its period
+    assert t.late == 0 and t.next_s == pytest.approx(0.005)
+    t.start(0.0051)
+    t.finish(0.0080)  # published after the next tick's time
+    assert t.late == 1
+    t.start(0.0151)  # the ticks of 7.5, 10 and 12.5 ms were missed: skipped and counted
+    assert t.late == 4 and t.tick_s == pytest.approx(0.015)
+    t.finish(0.0155)
+    assert t.next_s == pytest.approx(0.0175) and t.period_ms == pytest.approx(10.0)
+
+
+class FakeController:
+    """Stands in for VehicleController: records calls, returns hover."""
+
+    def __init__(self):
+        from groundstation.control.settings import ControllerSettings
+
+        self.settings = ControllerSettings(variant="mpc")
+        self.calls = []
+
+    def initial_state(self):
+        return None
+
+    def step(self, state, own, neighbours, t_s, ref, deadline_ms=math.inf, measured_t_s=None):
+        from types import SimpleNamespace
+
+        self.calls.append((t_s, np.array(ref), len(neighbours)))
+        out = SimpleNamespace(u=np.r_[0.33, 0.0, 0.0, 0.0], status="ok", solve_ms=0.1,
+                              a_model=np.zeros(3), a_sigma=np.zeros(3), plan=None)  # fmt: skip
+        return state, out
+
+
+def vstate(z=1.0, t_s=10.0, vz=0.0, v="cf1"):
+    return VehicleState(
+        t_s=t_s, seq=0, vehicle=v, source="mocap", position_m=(0.0, 0.0, z),
+        velocity_m_s=(0.0, 0.0, vz), quaternion_xyzw=(0.0, 0.0, 0.0, 1.0),
+        body_rates_rad_s=(0.0, 0.0, 0.0), valid=True,
+    )  # fmt: skip
+
+
+def phase(name, ref0=5.0):
+    return FlightPhase(t_s=10.0, seq=0, phase=name, reference_start_t_s=ref0, reason="")
+
+
+@pytest.fixture
+def loop():
+    ctrl = FakeController()
+    ref = compose.references(CFG)["cf1"]
+    return VehicleLoop(ctrl, GridReference(ref), 0.0, "land", own_stale_s=0.15), ctrl, ref
+
+
+def test_loop_modes_follow_phase_and_verdict(loop):
+    lp, ctrl, ref = loop
+    assert not lp.tick(10.0, vstate(), [], None, False, None).send
+    assert lp.tick(10.0, vstate(), [], phase("arm"), True, "ok").thrust_n == 0.0
+    tick = lp.tick(10.0, vstate(), [vstate(v="cf2")], phase("trajectory"), True, "ok")
+    assert tick.mode == "track" and tick.status == "ok" and tick.thrust_n == 0.33
+    t_ref, sent, n = ctrl.calls[-1]
+    assert n == 1 and np.allclose(sent[0], ref.sample(np.array([5.0]))[0], atol=1e-4)
+    stop = lp.tick(10.01, vstate(t_s=10.01), [], phase("trajectory"), True, "stop")
+    assert stop.mode == "cut" and stop.thrust_n == 0.0 and stop.status == "failsafe"
+    again = lp.tick(10.02, vstate(t_s=10.02), [], phase("trajectory"), True, "ok")
+    assert again.mode == "cut", "a cut in the air holds until the flight ends"
+    assert lp.tick(10.03, vstate(t_s=10.03), [], phase("done"), True, "ok").mode == "zero"
+
+
+def test_loop_descends_from_where_it_is_and_cuts_on_the_floor(loop):
+    lp, ctrl, _ = loop
+    tick = lp.tick(10.0, vstate(z=1.2), [], phase("trajectory"), True, None)  # verdict lapsed
+    assert tick.mode == "descend" and tick.status == "failsafe"
+    first_ref = ctrl.calls[-1][1]
+    assert first_ref[0, 2] == pytest.approx(1.2) and first_ref[-1, 2] < 1.2
+    assert lp.tick(10.1, vstate(z=1.1, t_s=10.1), [], phase("trajectory"), True, "ok").mode == (
+        "descend"
+    ), "a descent, once started, holds"
+    landed = lp.tick(12.0, vstate(z=0.01, t_s=12.0), [], phase("abort"), True, "ok")
+    assert landed.mode == "cut"
+
+
+def test_loop_cuts_without_a_fresh_own_state(loop):
+    lp, ctrl, _ = loop
+    tick = lp.tick(10.2, vstate(t_s=10.0), [], phase("trajectory"), True, "ok")
+    assert tick.mode == "cut" and not ctrl.calls
+
+
+def test_link_guard_overrides_and_cuts_a_silent_controller():
+    g = LinkGuard(["cf1"], 0.0025, "cut")
+    assert g.override("stop") and g.override(None) and not g.override("ok")
+    assert not LinkGuard(["cf1"], 0.0025, "land").override(None)
+    g.last_command_s["cf1"], g.thrust_on["cf1"] = 1.0, True
+    assert g.silent("cf1", 1.0 + CONTROLLER_TIMEOUT_S * 0.9) == ""
+    assert g.silent("cf1", 1.0 + CONTROLLER_TIMEOUT_S * 1.1) == "start"
+    assert g.silent("cf1", 1.0 + CONTROLLER_TIMEOUT_S * 1.2) == "repeat"
+    assert g.silent("cf1", 1.0 + CONTROLLER_TIMEOUT_S + 10.0) == ""
+
+
+def test_mocap_edge_converts_scalar_first_rotations():
+    half = math.radians(30.0) / 2
+    body = RigidBody("cf1", np.array([1.0, 2.0, 3.0]), Quaternion(math.cos(half), 0.0, 0.0,
+                                                                  math.sin(half)))  # fmt: skip
+    p, q = pose_xyzw(body)
+    assert p == (1.0, 2.0, 3.0) and q == pytest.approx((0.0, 0.0, math.sin(half), math.cos(half)))
+    assert pose_xyzw(body_from_xyzw("x", p, q)) == (p, q)
+
+
+def test_state_estimator_velocity_and_occlusion():
+    est = StateEstimator({"cf1": "body1", "cf2": "body2"}, cutoff_hz=1000.0)
+    frame = {n: body_from_xyzw(n, (0.0, 0.0, 1.0), (0, 0, 0, 1)) for n in ("body1", "body2")}
+    est.frame(frame, 0.0)
+    moved = {"body1": body_from_xyzw("body1", (0.01, 0.0, 1.0), (0, 0, 0, 1))}
+    out = {row[0]: row for row in est.frame(moved, 0.01)}
+    assert out["cf1"][2][0] == pytest.approx(1.0, rel=0.02) and out["cf1"][4] is True
+    assert out["cf2"][4] is False and out["cf2"][1] == (0.0, 0.0, 1.0)
+
+
+def test_replay_source_plays_a_log_in_order(tmp_path):
+    writer = FlightLogWriter(tmp_path, "mocap")
+    for k in range(5):
+        t = 0.01 * k
+        writer.append_state(t, "cf1", (0.1 * k, 0, 1), (0, 0, 0), (0, 0, 0, 1))
+        writer.append_state(t, "cf2", (0, 0.1 * k, 1), (0, 0, 0), (0, 0, 0, 1))
+    writer.close()
+    clock = SimulatedClock(100.0)
+    src = ReplayMocapSource(tmp_path, {"cf1": "b1", "cf2": "b2"}, clock.now, clock.sleep_until)
+    seen = []
+    while src.wait_for_next_frame(1.0):
+        seen.append((clock.now(), src.rigid_bodies["b1"].position[0], set(src.rigid_bodies)))
+    assert [round(s[1], 6) for s in seen] == [0.0, 0.1, 0.2, 0.3, 0.4]
+    assert seen[-1][0] == pytest.approx(100.04) and seen[0][2] == {"b1", "b2"}
+    assert src.finished
+
+
+def test_motioncapture_source_times_out_instead_of_blocking_forever():
+    never = threading.Event()
+
+    def hang(kind, opts):
+        never.wait(5.0)
+
+    start = time.monotonic()
+    with pytest.raises(MocapError, match="no connection"):
+        MotionCaptureSource("vicon", "10.0.0.1", time.monotonic, 0.2, connect=hang)
+    assert time.monotonic() - start < 1.0
+    never.set()
+
+
+def test_motioncapture_source_hands_over_frames():
+    class Fake:
+        def __init__(self):
+            self.k = 0
+            self.rigidBodies = {}
+
+        def waitForNextFrame(self):
+            time.sleep(0.005)
+            self.k += 1
+            self.rigidBodies = {"cf1": RigidBody("cf1", np.array([self.k, 0.0, 1.0]),
+                                                 Quaternion(1.0, 0.0, 0.0, 0.0))}  # fmt: skip
+
+    src = MotionCaptureSource("vicon", "h", time.monotonic, 1.0, connect=lambda k, o: Fake())
+    assert src.wait_for_next_frame(1.0)
+    assert pose_xyzw(src.rigid_bodies["cf1"])[1] == (0.0, 0.0, 0.0, 1.0)
+    src.close()
+
+
+def test_world_delivers_setpoints_late_and_frames_after_the_sensor_latency():
+    world = World(CFG, offset_s=100.0)
+    lat = CFG.plant.mocap.latency_s
+    events, frames = world.advance(100.0 + lat + 0.001)
+    assert len(frames) == 1 and frames[0].t_s == 0.0
+    assert {b.name for b in frames[0].bodies} == {"cf1", "cf2", "cf3"}
+
+    def setpoint(vehicle, t_s, counts):
+        return LinkSetpoint(t_s=t_s, seq=0, radio="r", vehicle=vehicle, roll_deg_s=0.0,
+                            pitch_deg_s=0.0, yawrate_deg_s=0.0, thrust_counts=counts)  # fmt: skip
+
+    world.send(setpoint("cf1", 100.02, 0))  # releases cf1's thrust lock
+    world.send(setpoint("cf2", 100.02, 30000))  # cf2 is still locked: ignored
+    _, more = world.advance(100.02 + 0.5 * CFG.plant.radio.latency_s)
+    frames += more
+    assert world.plant.firmware_mode(world.state, "cf1") == "off", "not delivered yet"
+    events, more = world.advance(100.5)
+    frames += more
+    assert world.plant.firmware_mode(world.state, "cf1") == "rate"
+    assert [e.vehicle for e in events if e.kind == "thrust_locked"] == ["cf2"]
+    # every frame, once, in order, published only once its latency has passed
+    assert [f.t_s for f in frames] == pytest.approx([k / 120.0 for k in range(60)], abs=1e-9)
+    assert all(f.available_s == pytest.approx(f.t_s + lat) for f in frames)
+
+
+def test_registry_builds_only_what_works():
+    pub = type("P", (), {"sent": [], "publish": lambda self, m: self.sent.append(m),
+                         "seq": lambda self: 7})()  # fmt: skip
+    ctx = registry.EdgeContext(bus=None, publisher=pub, clock=SimulatedClock(3.0))
+    link = registry.radio_link(CFG, "radio_a", ctx)
+    assert isinstance(link, MockRadioLink)
+    link.connect(1.0)
+    link.send_setpoint("cf1", Setpoint(1.0, -2.0, 3.0, 30000))
+    (msg,) = pub.sent
+    assert (msg.t_s, msg.vehicle, msg.pitch_deg_s, msg.thrust_counts) == (3.0, "cf1", -2.0, 30000)
+    assert link.stats("cf1").sent == 1
+    cflib = replace(CFG, radios={"radio_a": replace(CFG.radios["radio_a"], link="cflib")})
+    with pytest.raises(registry.RegistryError, match="no driver"):
+        registry.radio_link(cflib, "radio_a", ctx)
+
+
+def test_process_arguments_round_trip(tmp_path):
+    args = ProcessArgs(Path("c.toml"), tmp_path, "ctl-cf1", "cf1", 12.5, "wall", tmp_path, 42,
+                       -10, 50, "off")  # fmt: skip
+    assert parse_args(args.argv(), "controller") == args
+
+
+def test_graph_names_every_process_once():
+    names = [s.name for s in process_graph(CFG)]
+    assert names[0] == "bus" and len(names) == len(set(names))
+    assert {"plant", "mocap", "supervisor", "ctl-cf1", "ctl-cf3", "radio_a", "radio_b",
+            "viewer"} <= set(names)  # fmt: skip
+    off = replace(CFG, viewer=replace(CFG.viewer, mode="off"))
+    assert "viewer" not in [s.name for s in process_graph(off)]
+    watched = supervised(CFG)
+    assert "bus" not in watched and "supervisor" not in watched and watched["launcher"]
+    assert watched["viewer"] is False and watched["ctl-cf2"] is True
+
+
+def test_clocks():
+    c = SimulatedClock(1.0)
+    c.sleep_until(2.5)
+    assert c.now() == 2.5
+    with pytest.raises(ValueError):
+        c.advance(-1.0)
+    m = MonotonicClock(time.monotonic() - 10.0)
+    assert 10.0 <= m.now() < 11.0
+    assert abs(make_clock("wall", time.time()).now()) < 1.0
