@@ -18,11 +18,11 @@ from __future__ import annotations
 import hashlib
 import json
 import re
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Literal
 
-from groundstation.campaign.scenarios import Scenario, load_scenario
+from groundstation.campaign.scenarios import OVERRIDABLE, Scenario, load_scenario
 from groundstation.control.settings import VARIANTS
 from models.schema import ConfigError, bounded, build, check_schema_version, read_toml
 
@@ -138,6 +138,12 @@ def load_campaign(path: str | Path) -> Campaign:
         if study.vary in study.fixed:
             raise ConfigError(path, f"{key}.fixed.{study.vary}", "is the role that varies")
     overrides = {k: v for k, v in (("trajectory", raw.trajectory), ("plant", raw.plant)) if v}
+    for table, values in overrides.items():
+        known = {f.name for f in fields(OVERRIDABLE[table])}
+        for key in values:
+            if key not in known:
+                allowed = ", ".join(sorted(known))
+                raise ConfigError(path, f"{table}.{key}", f"unknown key (allowed: {allowed})")
     return Campaign(
         raw.name,
         path,

@@ -279,7 +279,7 @@ def _tight_centre_worst(roles: dict[str, Aggregate]) -> Finding:
     if set(PAPER_TIGHT) - set(roles):
         return Finding(claim, None, "no tight I-stack case with all three on L1 KNODE-DW MPC")
     verdict = all(
-        roles["centre"].mean[k] >= max(roles[r].mean[k] for r in PAPER_TIGHT) for k in _KEYS
+        roles["centre"].mean[k] > max(roles[r].mean[k] for r in ("top", "bottom")) for k in _KEYS
     )
     parts = [
         f"{r}: RMSE {roles[r].mean['rmse_m']:.3f}, z_max {roles[r].mean['z_max_m']:.3f} m"

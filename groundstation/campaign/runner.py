@@ -135,6 +135,7 @@ def run_campaign(
         campaign = load_campaign(campaign)
     out = Path(out_dir).resolve()
     records_dir = out / "records"
+    records_dir.mkdir(parents=True, exist_ok=True)
     specs = expand(campaign)
     done: dict[str, TrialRecord] = {}
     todo: list[TrialSpec] = []
