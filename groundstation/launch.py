@@ -192,7 +192,11 @@ class Launcher:
                 self._spawn(child.spec)
                 self._event("process_restart", "", f"{name} started again")
         failed = [n for n, s in self.seen.process_state.items() if s == "failed"]
-        return reason or (f"process {failed[0]} failed" if failed else "")
+        if reason or not failed:
+            return reason
+        child = self.children.get(failed[0])
+        why = _last_error(child.output) if child is not None else ""
+        return f"process {failed[0]} failed {why}".strip()
 
     def cpu_seconds(self) -> dict[str, float]:
         """CPU time [s] each running child has used so far (Linux /proc; empty elsewhere)."""

@@ -62,7 +62,9 @@ class GridReference:
     def sample(self, times: np.ndarray) -> np.ndarray:
         times = np.asarray(times, dtype=float)
         n = times.size
-        stride = (times[-1] - times[0]) / (self.dt_s * (n - 1)) if n > 1 else 0.0
+        if n < 2:
+            return self._general(np.atleast_1d(times))
+        stride = (times[-1] - times[0]) / (self.dt_s * (n - 1))
         k = round(stride)
         x0 = times[0] / self.dt_s
         i0 = int(x0)

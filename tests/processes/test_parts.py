@@ -38,8 +38,8 @@ def test_grid_reference_matches_the_trajectory():
     offsets = 0.05 * np.arange(21)
     for t0 in (0.0, 0.0013, 1.77, 4.2, ref.duration_s - 0.3, ref.duration_s + 2.0):
         assert np.max(np.abs(grid.sample(t0 + offsets) - ref.sample(t0 + offsets))) < 1e-4
-    uneven = np.array([0.3, 0.31, 1.0])
-    assert np.max(np.abs(grid.sample(uneven) - ref.sample(uneven))) < 1e-4
+    for times in (np.array([0.3, 0.31, 1.0]), np.array([2.5]), np.array([0.4, 0.4])):
+        assert np.max(np.abs(grid.sample(times) - ref.sample(times))) < 1e-4
 
 
 def test_ticker_counts_overruns_and_skipped_ticks():
