@@ -94,6 +94,7 @@ class TrialSpec:
     campaign_path: Path
     keep_log: bool
     error: str = ""
+    code: str = ""  # code_fingerprint() of the source that flies it
 
     @property
     def case(self) -> tuple[str, str, str]:
@@ -101,7 +102,8 @@ class TrialSpec:
 
     @property
     def spec_hash(self) -> str:
-        """Changes when anything that decides the flight changes (files, controllers, seed)."""
+        """Changes when anything that decides the flight changes: the scenario and base files,
+        the controllers, the seed, the campaign's overrides and the flight code."""
         files = [self.scenario_path] if self.scenario_path else []
         if self.scenario_path and self.scenario_path.is_file():
             base = read_toml(self.scenario_path).get("base")
@@ -110,8 +112,28 @@ class TrialSpec:
         digest = hashlib.sha256()
         for f in files:
             digest.update(f.read_bytes() if f.is_file() else b"missing")
-        digest.update(repr((self.controllers, self.seed, self.overrides, self.error)).encode())
+        digest.update(
+            repr((self.controllers, self.seed, self.overrides, self.error, self.code)).encode()
+        )
         return digest.hexdigest()[:16]
+
+
+def code_fingerprint() -> str:
+    """A hash of the source and data that decide a simulated flight (groundstation outside
+    its campaign package, models, drivers: code, parameter files, trained models), so records
+    made by other code are not reused."""
+    root = Path(__file__).resolve().parents[2]
+    digest = hashlib.sha256()
+    for package in ("groundstation", "models", "drivers"):
+        for path in sorted((root / package).rglob("*")):
+            if path.suffix not in _CODE_SUFFIXES or "campaign" in path.relative_to(root).parts:
+                continue
+            digest.update(str(path.relative_to(root)).encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+_CODE_SUFFIXES = {".py", ".toml", ".npz", ".json"}
 
 
 def load_campaign(path: str | Path) -> Campaign:
@@ -169,6 +191,7 @@ def expand(campaign: Campaign) -> list[TrialSpec]:
     specs: list[TrialSpec] = []
     scenarios: dict[str, Scenario | str] = {}
     overrides = json.dumps(campaign.overrides, sort_keys=True)
+    code = code_fingerprint()
     for study in campaign.studies:
         for name in study.scenarios:
             if name not in scenarios:
@@ -197,6 +220,7 @@ def expand(campaign: Campaign) -> list[TrialSpec]:
                             campaign_path=campaign.path,
                             keep_log=keep,
                             error=error,
+                            code=code,
                         )
                     )
     return specs

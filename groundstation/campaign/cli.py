@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from groundstation.cli import command
@@ -26,6 +27,13 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--out", type=Path, default=None, help="output directory (default: runs/campaigns/<name>)"
     )
+    p.add_argument(
+        "--trials",
+        type=_positive,
+        default=None,
+        help="trials per case instead of the file's (seeds first_seed...): a quick look; "
+        "the records count towards the full campaign in the same --out",
+    )
     p.add_argument("--fresh", action="store_true", help="rerun trials that already have records")
     p.add_argument(
         "--report",
@@ -43,6 +51,8 @@ def run(args: argparse.Namespace) -> int:
     from groundstation.campaign.report import summary, throughput_line, write_results
 
     campaign = load_campaign(args.campaign)
+    if args.trials is not None:
+        campaign = replace(campaign, trials=args.trials)
     out = args.out or Path("runs") / "campaigns" / campaign.name
     _say(f"campaign {campaign.name}: {args.campaign} -> {out}")
     result = run_campaign(

@@ -40,12 +40,12 @@ def render(result, aggs: list[Aggregate], summary: dict, figs: dict, base: Path,
         "interpretation markers._",
         "",
     ]
-    if c.name != "paper":
+    if c.name != "paper" or c.trials < 5 or c.overrides:
         lines += [
-            f"> **This version comes from the small campaign `{c.name}`, not the paper's "
-            "matrix**: its numbers only show that the pipeline works. The lead regenerates "
-            "this file from the full campaign: `python -m groundstation campaign "
-            "config/campaigns/paper.toml --report docs/results.md`.",
+            f"> **This version comes from a small campaign (`{c.name}`, {c.trials} trial(s) "
+            "per case), not the paper's full matrix**: read its numbers as a preview. The "
+            "lead regenerates this file from the full campaign: `python -m groundstation "
+            "campaign config/campaigns/paper.toml --report docs/results.md`.",
             "",
         ]
     lines += _setup(result) + ["", throughput_line(summary["throughput"]), ""]

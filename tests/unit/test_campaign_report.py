@@ -172,7 +172,7 @@ def test_results_report_sets_our_numbers_beside_the_papers(tmp_path):
     report = tmp_path / "docs" / "results.md"
     write_results(result, report)
     text = report.read_text()
-    assert "small campaign `mini`, not the paper's matrix" in text
+    assert "small campaign (`mini`, 2 trial(s) per case), not the paper's full matrix" in text
     assert "| centre | L1 KNODE-DW MPC vs KNODE-DW MPC | 50.0 % | 47.9 % |" in text
     assert "| centre | L1 MPC vs KNODE-DW MPC | 25.0 % | 28.5 % |" in text
     assert "| centre | 0.023 ± 0.001 | 0.057 |" in text  # 0.02 x (1.1, 1.2) for seeds 1, 2

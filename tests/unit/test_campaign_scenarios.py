@@ -2,6 +2,7 @@
 file is one ConfigError naming the file and the key; what a study names (scenarios, roles,
 controllers) is checked per case, so a bad case does not stop the others."""
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -247,6 +248,8 @@ def test_spec_hash_follows_seed_and_files(tmp_path):
     h = [s.spec_hash for s in first]
     assert len(set(h[:2])) == 2  # seeds differ
     assert [s.spec_hash for s in expand(c)] == h  # stable
+    assert dataclasses.replace(first[0], code="other").spec_hash != h[0]
+    assert len(first[0].code) == 16
     scen.write_text(scen.read_text().replace("-0.3]", "-0.35]"))
     assert expand(c)[0].spec_hash != h[0]
 
