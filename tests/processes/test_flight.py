@@ -2,6 +2,8 @@
 mocap process makes the others fail safe; malformed bus frames are counted and dropped."""
 
 import math
+import os
+import signal
 import threading
 import time
 
@@ -113,3 +115,29 @@ def test_killing_mocap_makes_everyone_fail_safe(fly):
     log = read_flight_log(report.run_dir)
     status = {v: set(log.command_status(v).tolist()) for v in ("cf1", "cf2", "cf3")}
     assert all("failsafe" in s for s in status.values()), status
+
+
+def test_ctrl_c_lands_then_stops_every_child_in_bounded_time(fly):
+    pressed = {}
+
+    def press(launcher):
+        time.sleep(0.5)
+        pressed["t_s"] = launcher.clock.now()
+        os.kill(os.getpid(), signal.SIGINT)  # what Ctrl-C does to the launcher
+
+    def on_phase(phase, launcher):
+        if phase == "formation_hold" and not pressed:
+            threading.Thread(target=press, args=(launcher,), daemon=True).start()
+        if phase == "done":
+            pressed["done"] = time.monotonic()
+
+    report, launcher = fly("short_istack.toml", on_phase=on_phase, viewer_mode="off")
+    stopped = time.monotonic()
+    assert report.aborted == "interrupted (Ctrl-C)"
+    phases = [t.target for t in report.phases]
+    assert phases[-3:] == ["abort", "disarm", "done"]
+    assert phases[-4] in ("formation_hold", "trajectory")
+    assert all(h < 0.05 for h in final_heights(report).values())
+    assert all(c.popen.poll() is not None for c in launcher.children.values())
+    assert stopped - pressed["done"] < launcher.options.shutdown_timeout_s + 1.0
+    assert all(code in (0, -15) for code in report.exit_codes.values()), report.exit_codes
