@@ -28,7 +28,7 @@ from models.schema import ConfigError, bounded, build, check_schema_version, rea
 
 SCHEMA_VERSION = 1
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
-PaperStudy = Literal["", "centre", "bottom", "tight"]
+PaperStudy = Literal["", "centre", "bottom", "tight", "transient"]
 
 
 @dataclass(frozen=True)

@@ -128,6 +128,8 @@ def findings(aggs: list[Aggregate], studies) -> list[Finding]:
     for tag in ("centre", "bottom"):
         if tag in tables:
             out.append(_l1_ladder(tables[tag], tag))
+    if "transient" in tables:
+        out.append(_transient(tables["transient"]))
     tight = next((st for st in studies if st.paper == "tight"), None)
     if tight is not None:
         out += _tight(tables.get("tight"), tight_roles(aggs, tight.name, TIGHT_VARIANT))
@@ -286,6 +288,24 @@ def _tight_centre_worst(roles: dict[str, Aggregate]) -> Finding:
         for r in PAPER_TIGHT
     ]
     return Finding(claim, verdict, "; ".join(parts))
+
+
+def _transient(t: Table) -> Finding:
+    """Paper discussion: L1 alone is slower than L1 KNODE-DW entering and leaving a downwash;
+    compared over the traverse, where the vehicle passes under the other."""
+    parts, verdicts = [], []
+    for s in t.scenarios:
+        for k in ("traverse.rmse_m", "traverse.z_max_m"):
+            a, b = t.mean(s, TIGHT_VARIANT, k), t.mean(s, "l1_mpc", k)
+            if _finite(a, b):
+                verdicts.append(a < b)
+                parts.append(f"{s} {k}: L1 KNODE-DW {a:.3f} vs L1 {b:.3f} m")
+    return Finding(
+        "Entering and leaving a downwash, L1 KNODE-DW MPC tracks better than L1 MPC "
+        "(paper section 4; the vary role passing under a hovering vehicle)",
+        all(verdicts) if verdicts else None,
+        "; ".join(parts) or "no data",
+    )
 
 
 def _l1_ladder(t: Table, role: str) -> Finding:

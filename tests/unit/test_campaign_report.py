@@ -142,6 +142,18 @@ def test_tight_findings():
     assert next(f for c, f in got.items() if "typically collide" in c).holds is True
 
 
+def test_transient_finding_compares_the_traverse_segment():
+    study = Study(name="p", scenarios=("pu",), variants=(), vary="centre", paper="transient")
+    rows = []
+    for v, z in (("l1_mpc", 0.05), ("l1_knode_dw_mpc", 0.03)):
+        a = agg("p", "pu", v, "centre", 0.01)
+        a.mean.update({"traverse.rmse_m": z / 2, "traverse.z_max_m": z})
+        a.std.update({"traverse.rmse_m": 0.0, "traverse.z_max_m": 0.0})
+        rows.append(a)
+    f = next(f for c, f in findings_of(rows, [study]).items() if c.startswith("Entering"))
+    assert f.holds is True and "traverse.z_max_m: L1 KNODE-DW 0.030 vs L1 0.050 m" in f.evidence
+
+
 PAPERISH = """schema_version = 1
 name = "mini"
 trials = 2

@@ -65,6 +65,15 @@ def test_shipped_scenarios_are_the_papers_formations(name, formation, z1, z2, r)
     assert s.config.source == (SCENARIOS / f"{name}.toml").resolve()
 
 
+def test_pass_under_flies_the_centre_under_a_hovering_top():
+    s = load_scenario(SCENARIOS / "pass_under.toml")
+    cfg = s.config
+    assert s.roles == {"top": "cf1", "centre": "cf2", "bottom": "cf3"}
+    assert cfg.end_position("cf1") == cfg.start_position("cf1") == (1.0, 0.0, 1.2)
+    assert cfg.start_position("cf2") == (0.0, 0.0, 1.0) and cfg.end_position("cf2")[0] == 2.0
+    assert cfg.end_position("cf3")[:2] == cfg.end_position("cf2")[:2]  # stays stacked
+
+
 def test_scenario_keeps_the_base_radios_and_lays_tables_over(tmp_path):
     s = load_scenario(write(tmp_path, scenario_text()))
     cfg = s.config
@@ -116,7 +125,7 @@ def test_paper_campaign_is_the_papers_matrix():
     c = load_campaign(CAMPAIGNS / "paper.toml")
     specs = expand(c)
     assert not [s for s in specs if s.error]
-    assert len(specs) == (6 * 2 + 6 * 4 + 6 * 1) * 5
+    assert len(specs) == (6 * 2 + 6 * 4 + 6 * 1 + 3) * 5
     assert c.seeds == (1, 2, 3, 4, 5)
     by_study = {}
     for s in specs:
