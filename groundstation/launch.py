@@ -14,7 +14,6 @@ from __future__ import annotations
 import os
 import shutil
 import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -38,6 +37,7 @@ from groundstation.messages import (
     VehicleState,
     Verdict,
 )
+from groundstation.processes.children import Children
 from groundstation.processes.common import ProcessArgs, set_niceness, set_realtime
 from groundstation.processes.graph import (
     LAUNCHER,
@@ -51,7 +51,6 @@ from groundstation.run_summary import FlightReport, TimingCollector, summarize
 from models.flightlog import FlightLogWriter, flight_meta
 
 LOOP_PERIOD_S = 0.02
-MAX_RESTARTS = 1
 LAUNCHER_NICE = SUPERVISOR_NICE
 SEEN_FRESH_S = 0.5
 READY_STATES = ("ready", "flying", "landing")
@@ -59,7 +58,6 @@ VERDICT_GRACE = 3.0
 """The launcher ends a flight for want of verdicts only after VERDICT_GRACE x valid_for_s: the
 controllers and radios enforce the verdict heartbeat themselves, strictly; the launcher only
 sequences, and a stall of its own must not look like a silent supervisor."""
-REPO_ROOT = Path(__file__).resolve().parents[1]
 
 
 @dataclass(frozen=True)
@@ -73,15 +71,6 @@ class LaunchOptions:
     realtime: bool = True
     say: Callable[[str], None] = lambda line: None
     on_phase: Callable[[str, Launcher], None] | None = None
-
-
-@dataclass
-class Child:
-    spec: ProcessSpec
-    popen: subprocess.Popen
-    output: Path
-    exit_code: int | None = None
-    restarts: int = 0
 
 
 @dataclass
@@ -111,7 +100,7 @@ class Launcher:
         if self.config.bus.transport == "ipc" and self.config.bus.ipc_dir is None:
             self.ipc_dir = Path(tempfile.mkdtemp(prefix="gs-"))
         self.clock = MonotonicClock()
-        self.children: dict[str, Child] = {}
+        self.processes = Children(self.run_dir, self._args, lambda k, d: self._event(k, "", d))
         self.abort_reason = ""
         self.interrupts = 0
         self.plan = sq.SequencePlan.from_reference(
@@ -153,79 +142,37 @@ class Launcher:
 
     def start(self) -> None:
         for spec in self.specs:
-            self._spawn(spec)
+            self.processes.spawn(spec)
 
-    def _spawn(self, spec: ProcessSpec) -> None:
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
-        env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO_ROOT), env.get("PYTHONPATH")]))
-        out = self.run_dir / f"{spec.name}.out"
-        with out.open("ab") as fh:
-            popen = subprocess.Popen(
-                [sys.executable, "-m", spec.module, *self._args(spec).argv()],
-                stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                cwd=REPO_ROOT, env=env,
-            )  # fmt: skip
-        restarts = self.children[spec.name].restarts + 1 if spec.name in self.children else 0
-        self.children[spec.name] = Child(spec, popen, out, restarts=restarts)
+    @property
+    def children(self):
+        """Name -> Child (spec, popen, output file, exit code, restarts)."""
+        return self.processes.by_name
 
     def pid(self, name: str) -> int:
-        return self.children[name].popen.pid
+        return self.processes.pid(name)
 
     def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
         """Send ``sig`` to one child (tests kill processes mid-flight with it)."""
-        os.kill(self.pid(name), sig)
+        self.processes.kill(name, sig)
+
+    def cpu_seconds(self) -> dict[str, float]:
+        return self.processes.cpu_seconds()
 
     def _poll_children(self) -> str:
-        """Reason to abort if a child exited or failed ("" if none). A restartable child
-        (bus, radio, mocap: no state of their own) is started again, once, at once: a radio
-        that stays dead leaves its vehicles holding their last thrust until the firmware's
-        2 s watchdog."""
-        reason = ""
-        for name, child in list(self.children.items()):
-            if child.exit_code is not None or child.popen.poll() is None:
-                continue
-            child.exit_code = child.popen.returncode
-            why = _last_error(child.output)
-            self._event("process_exit", "", f"{name} exited with code {child.exit_code} {why}")
-            reason = reason or f"process {name} exited (code {child.exit_code}) {why}".strip()
-            if child.spec.restartable and child.restarts < MAX_RESTARTS and self.interrupts < 2:
-                self._spawn(child.spec)
-                self._event("process_restart", "", f"{name} started again")
+        """Reason to abort: a child that exited (restarted if it may be) or reports failed."""
+        reason = self.processes.poll(restart=self.interrupts < 2)
         failed = [n for n, s in self.seen.process_state.items() if s == "failed"]
         if reason or not failed:
             return reason
-        child = self.children.get(failed[0])
-        why = _last_error(child.output) if child is not None else ""
-        return f"process {failed[0]} failed {why}".strip()
-
-    def cpu_seconds(self) -> dict[str, float]:
-        """CPU time [s] each running child has used so far (Linux /proc; empty elsewhere)."""
-        out = {}
-        tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
-        for name, child in self.children.items():
-            try:
-                fields = Path(f"/proc/{child.popen.pid}/stat").read_text().rsplit(")", 1)[1]
-                utime, stime = fields.split()[11:13]
-                out[name] = (int(utime) + int(stime)) / tick
-            except (OSError, ValueError, IndexError):
-                continue
-        return out
+        return f"process {failed[0]} failed {self.processes.last_error(failed[0])}".strip()
 
     def shutdown(self) -> dict[str, int]:
-        """SIGTERM every child still running, SIGKILL after the timeout; exit codes."""
-        for child in reversed(list(self.children.values())):
-            if child.popen.poll() is None:
-                child.popen.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + self.options.shutdown_timeout_s
-        for child in self.children.values():
-            try:
-                child.popen.wait(max(deadline - time.monotonic(), 0.01))
-            except subprocess.TimeoutExpired:
-                child.popen.kill()
-                child.popen.wait(2.0)
+        """Stop every child by pid (bounded by shutdown_timeout_s); exit codes."""
+        codes = self.processes.stop(self.options.shutdown_timeout_s)
         if self.ipc_dir is not None:
             shutil.rmtree(self.ipc_dir, ignore_errors=True)
-        return {n: c.popen.returncode for n, c in self.children.items()}
+        return codes
 
     # --- the flight -------------------------------------------------------------------------
 
@@ -364,16 +311,6 @@ class Launcher:
     def _close_bus(self) -> None:
         if hasattr(self, "bus"):
             self.bus.close()
-
-
-def _last_error(output: Path) -> str:
-    """The last exception line a child printed ("" if none)."""
-    try:
-        lines = output.read_text(errors="replace").splitlines()[-40:]
-    except OSError:
-        return ""
-    errors = [ln.strip() for ln in lines if "Error" in ln.split(":", 1)[0]]
-    return errors[-1][:300] if errors else ""
 
 
 def _restore_scheduling(policy: int, param) -> None:
