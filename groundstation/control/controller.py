@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -24,6 +24,8 @@ from groundstation.control.mpc import Mpc, MpcPlan
 from groundstation.control.ocp import OcpBuilder
 from groundstation.control.settings import ControllerSettings
 from models import params as model_params
+from models.integrators import rk4
+from models.nominal import f_nom_np
 from models.rotation import body_z_components
 from models.state import POS, QUAT, VEL
 
@@ -35,6 +37,7 @@ class ControllerState:
     plan: MpcPlan | None
     l1: L1State | None
     last_u: np.ndarray  # the command sent at the previous step [N, rad/s]
+    a_model: np.ndarray = field(default_factory=lambda: np.zeros(3))  # last interaction [m/s^2]
 
 
 @dataclass(frozen=True)
@@ -121,6 +124,10 @@ class VehicleController:
             body_z = np.array(body_z_components(tuple(own[QUAT])))
             l1_state = self.l1.update(l1_state, t_meas, own[VEL], body_z, float(state.last_u[0]))
         a_sigma = l1_state.disturbance_estimate if l1_state is not None else np.zeros(3)
+        age = t_s - t_meas + self.settings.actuation_delay_s
+        if self.settings.predict_delay and age > 0.0 and np.all(np.isfinite(own)):
+            own = self._predict(own, state, age, a_sigma)
+            rows = [np.r_[r[POS] + age * r[VEL], r[VEL], r[QUAT]] for r in rows]
 
         params = self.layout.pack(reference, yaw_rad, a_sigma, rows)
         result = self.mpc.solve(state.plan, own, params, t_s, deadline_ms)
@@ -135,4 +142,18 @@ class VehicleController:
             a_sigma,
             result.plan,
         )
-        return ControllerState(result.plan, l1_state, result.u), out
+        return ControllerState(result.plan, l1_state, result.u, result.a_model), out
+
+    def _predict(
+        self, own: np.ndarray, state: ControllerState, age_s: float, a_sigma: np.ndarray
+    ) -> np.ndarray:
+        """The measured state carried forward by its age plus the actuation delay [s], under
+        the last command and the last modelled accelerations (delay compensation)."""
+        a_ext = state.a_model + a_sigma
+
+        def f(x, u):
+            return f_nom_np(x, u, self.mass, self.gravity, a_ext)
+
+        x = rk4(f, own, state.last_u, age_s)
+        x[QUAT] /= np.linalg.norm(x[QUAT])
+        return x

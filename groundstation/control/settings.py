@@ -45,7 +45,12 @@ class MpcWeights:
 
 @dataclass(frozen=True)
 class ControllerSettings:
-    """One vehicle's controller: variant, OCP size, bounds, weights, solver mode, L1."""
+    """One vehicle's controller: variant, OCP size, bounds, weights, solver mode, L1.
+
+    ``predict_delay`` carries each measured state forward by its age (measurement to control
+    tick) plus ``actuation_delay_s`` (the radio's command latency) under the last command
+    before solving, so the plan starts where the vehicle will be when the command acts.
+    """
 
     variant: Variant = "l1_knode_dw_mpc"
     horizon_steps: int = bounded(20, ge=2, le=200)
@@ -59,6 +64,8 @@ class ControllerSettings:
     max_neighbours: int = bounded(2, ge=0, le=8)
     downwash_set: Literal["controller", "hardware", "truth"] = "controller"
     knode_model: str = ""
+    predict_delay: bool = True
+    actuation_delay_s: float = bounded(0.004, ge=0.0, le=0.2)
     weights: MpcWeights = field(default_factory=MpcWeights)
     l1: L1Settings = field(default_factory=L1Settings)
 

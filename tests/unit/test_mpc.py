@@ -52,12 +52,12 @@ def test_one_metre_step_settles_within_5cm_in_under_1p5s():
 
 
 def test_converge_mode_reaches_the_tolerance_and_agrees_with_rti_at_a_fixed_point():
-    ctrl = make(mode="converge", max_iterations=30, tolerance=1e-8)
+    ctrl = make(mode="converge", max_iterations=30, tolerance=1e-8, predict_delay=False)
     ref = reference_to(ctrl, np.r_[0.3, 0.0, 1.0])
     _, out = ctrl.step(ctrl.initial_state(), HOVER, [], 0.0, ref)
     assert out.status == STATUS_OK and 1 < out.iterations < 30
     # iterating RTI from the converged plan at the same time changes nothing
-    rti = make()
+    rti = make(predict_delay=False)
     state = rti.initial_state()
     state = type(state)(out.plan, None, out.u)
     _, again = rti.step(state, HOVER, [], 0.0, ref)
@@ -135,3 +135,16 @@ def test_bad_numbers_never_reach_the_command(bad):
     for k in range(2, 30):
         state, out = ctrl.step(state, x, nbs, k * 0.05, ref)
     assert out.status == STATUS_HOVER and np.all(np.isfinite(out.u))
+
+
+def test_an_old_measurement_is_carried_forward_before_solving():
+    """A state measured 20 ms ago while climbing at 1 m/s starts the plan 2 cm higher."""
+    ctrl = make()
+    climbing = HOVER.copy()
+    climbing[5] = 1.0
+    ref = reference_to(ctrl, HOVER[POS])
+    state = ctrl.initial_state()
+    _, late = ctrl.step(state, climbing, [], 0.02, ref, measured_t_s=0.0)
+    _, now = ctrl.step(state, climbing, [], 0.0, ref, measured_t_s=0.0)
+    first = lambda out: out.plan.states[0, 2]  # noqa: E731
+    assert first(late) - first(now) == pytest.approx(0.02, abs=2e-3)
