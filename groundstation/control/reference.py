@@ -225,9 +225,32 @@ class ReferenceTable:
         return cls(0.0, dt, reference.sample(grid))
 
     def sample(self, times: np.ndarray) -> np.ndarray:
-        """Positions and velocities (n, 6) at times (n,) [s]; held beyond the table."""
-        x = (np.atleast_1d(np.asarray(times, dtype=float)) - self.t0) / self.dt
-        x = np.clip(x, 0.0, self.values.shape[0] - 1.0)
+        """Positions and velocities (n, 6) at times (n,) [s]; held beyond the table.
+
+        A horizon t0 + k step with step a multiple of the grid is read as two strided slices
+        (a few microseconds); other times are interpolated one by one."""
+        t = np.atleast_1d(np.asarray(times, dtype=float)) - self.t0
+        fast = self._strided(t)
+        return fast if fast is not None else self._general(t)
+
+    def _strided(self, t: np.ndarray) -> np.ndarray | None:
+        n, last = t.size, self.values.shape[0] - 1
+        if n < 2:
+            return None
+        stride = (t[1] - t[0]) / self.dt
+        k = round(stride)
+        x0 = t[0] / self.dt
+        i0 = int(x0) if x0 >= 0.0 else -1
+        end = i0 + k * (n - 1) + 1
+        if k < 1 or abs(stride - k) > 1e-6 or i0 < 0 or end >= last:
+            return None
+        if abs((t[-1] - t[0]) / self.dt - k * (n - 1)) > 1e-6:
+            return None
+        f = x0 - i0
+        return self.values[i0:end:k] * (1.0 - f) + self.values[i0 + 1 : end + 1 : k] * f
+
+    def _general(self, t: np.ndarray) -> np.ndarray:
+        x = np.clip(t / self.dt, 0.0, self.values.shape[0] - 1.0)
         i = np.minimum(x.astype(int), self.values.shape[0] - 2)
         frac = (x - i)[:, None]
         return self.values[i] * (1.0 - frac) + self.values[i + 1] * frac

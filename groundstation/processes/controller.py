@@ -24,6 +24,7 @@ import numpy as np
 
 from groundstation import compose
 from groundstation.bus import topics
+from groundstation.control.reference import ReferenceTable
 from groundstation.messages import (
     Command,
     ControlDiagnostics,
@@ -45,41 +46,6 @@ GRID_S = 0.002
 DEADLINE_MARGIN_MS = 0.3
 BUDGET_FRACTION = 0.8
 _STATUS = {"ok": "ok", "late_fallback": "fallback_plan", "fallback_plan": "fallback_plan"}
-
-
-class GridReference:
-    """A reference tabulated every ``dt_s`` and interpolated linearly: (n, 6) [p, v] at
-    ``t0 + k step_s`` like the original's ``sample``, in a few microseconds when step_s is a
-    multiple of dt_s (two strided slices instead of evaluating the trajectory)."""
-
-    def __init__(self, reference, dt_s: float = GRID_S, pad_s: float = 5.0) -> None:
-        self.dt_s = dt_s
-        self.times = np.arange(0.0, reference.duration_s + pad_s, dt_s)
-        self.table = reference.sample(self.times)
-        self.duration_s = reference.duration_s
-        self._last = len(self.times) - 1
-
-    def sample(self, times: np.ndarray) -> np.ndarray:
-        times = np.asarray(times, dtype=float)
-        n = times.size
-        if n < 2:
-            return self._general(np.atleast_1d(times))
-        stride = (times[-1] - times[0]) / (self.dt_s * (n - 1))
-        k = round(stride)
-        x0 = times[0] / self.dt_s
-        i0 = int(x0)
-        end = i0 + k * (n - 1) + 1
-        uniform = abs(stride - k) < 1e-6 and abs(times[1] - times[0] - k * self.dt_s) < 1e-9
-        if not uniform or k < 1 or x0 < 0.0 or end >= self._last:
-            return self._general(times)
-        f = x0 - i0
-        return self.table[i0:end:k] * (1.0 - f) + self.table[i0 + 1 : end + 1 : k] * f
-
-    def _general(self, times: np.ndarray) -> np.ndarray:
-        x = np.clip(times / self.dt_s, 0.0, self._last - 1e-6)
-        i = x.astype(int)
-        f = (x - i)[:, None]
-        return self.table[i] * (1.0 - f) + self.table[i + 1] * f
 
 
 def state_vector(msg: VehicleState) -> np.ndarray:
@@ -229,7 +195,7 @@ def main(ctx: ProcessContext) -> None:
     period = compose.command_period_s(cfg, vehicle)
     ctx.heartbeat("starting", force=True)
     controller = compose.build_controller(cfg, vehicle)
-    reference = GridReference(compose.references(cfg)[vehicle])
+    reference = ReferenceTable.of(compose.references(cfg)[vehicle], dt=GRID_S)
     p95 = _warm_up(controller, reference, period)
     budget = f"warm solve p95 {p95:.2f} ms of a {period * 1e3:.2f} ms period"
     if p95 > BUDGET_FRACTION * period * 1e3:

@@ -19,9 +19,10 @@ from drivers.radio.setpoint import Setpoint
 from groundstation import compose
 from groundstation.clock import MonotonicClock, SimulatedClock, make_clock
 from groundstation.config import load_config
+from groundstation.control.reference import ReferenceTable
 from groundstation.messages import FlightPhase, LinkSetpoint, VehicleState
 from groundstation.processes.common import ProcessArgs, parse_args
-from groundstation.processes.controller import GridReference, Ticker, VehicleLoop
+from groundstation.processes.controller import Ticker, VehicleLoop
 from groundstation.processes.graph import process_graph, supervised
 from groundstation.processes.mocap import StateEstimator
 from groundstation.processes.plant import World
@@ -34,7 +35,7 @@ CFG = load_config(CONFIGS / "short_istack.toml")
 
 def test_grid_reference_matches_the_trajectory():
     ref = compose.references(CFG)["cf1"]
-    grid = GridReference(ref)
+    grid = ReferenceTable.of(ref, dt=0.002)
     offsets = 0.05 * np.arange(21)
     for t0 in (0.0, 0.0013, 1.77, 4.2, ref.duration_s - 0.3, ref.duration_s + 2.0):
         assert np.max(np.abs(grid.sample(t0 + offsets) - ref.sample(t0 + offsets))) < 1e-4
@@ -94,7 +95,8 @@ def phase(name, ref0=5.0):
 def loop():
     ctrl = FakeController()
     ref = compose.references(CFG)["cf1"]
-    return VehicleLoop(ctrl, GridReference(ref), 0.0, "land", own_stale_s=0.15), ctrl, ref
+    loop = VehicleLoop(ctrl, ReferenceTable.of(ref, dt=0.002), 0.0, "land", own_stale_s=0.15)
+    return loop, ctrl, ref
 
 
 def test_loop_modes_follow_phase_and_verdict(loop):
