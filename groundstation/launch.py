@@ -48,7 +48,7 @@ from groundstation.processes.graph import (
 )
 from groundstation.processes.viewer import recording_path
 from groundstation.run_summary import FlightReport, TimingCollector, summarize
-from models.flightlog import FlightLogWriter, flight_meta
+from models.flightlog import FlightLogWriter
 
 LOOP_PERIOD_S = 0.02
 LAUNCHER_NICE = SUPERVISOR_NICE
@@ -112,22 +112,12 @@ class Launcher:
         self.transitions: list[sq.Transition] = []
 
     def _meta(self) -> dict:
-        cfg = self.config
-        vehicles = {
-            v: {
-                "mass_kg": cfg.vehicles[v].mass_kg,
-                "radio": cfg.radio_of(v),
-                "rate_hz": cfg.radios[cfg.radio_of(v)].command_rate_hz,
-            }
-            for v in cfg.vehicle_names
-        }
-        formation = {"name": cfg.formation.name,
-                     "slots": {k: list(s) for k, s in cfg.formation.slots.items()}}  # fmt: skip
-        controllers = {v: cfg.controller_for(v).variant for v in cfg.vehicle_names}
-        return flight_meta(
-            self.run_dir.name, vehicles, formation, controllers, config=str(cfg.source),
-            processes=[s.name for s in self.specs], clock_epoch_monotonic_s=self.clock.epoch_s,
-        )  # fmt: skip
+        return compose.flight_meta_of(
+            self.config,
+            self.run_dir.name,
+            processes=[s.name for s in self.specs],
+            clock_epoch_monotonic_s=self.clock.epoch_s,
+        )
 
     # --- children ---------------------------------------------------------------------------
 

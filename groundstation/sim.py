@@ -23,7 +23,7 @@ import numpy as np
 from drivers.radio.setpoint import Setpoint, encode_setpoint
 from groundstation import compose, metrics
 from groundstation.control.reference import ReferenceTable
-from models.flightlog import FlightLogWriter, flight_meta
+from models.flightlog import FlightLogWriter
 from models.plant.link import CommandChannel
 from models.plant.sensors import MocapSensor, VelocityEstimator
 from models.state import NX, POS
@@ -218,27 +218,7 @@ def _control(v: _Vehicle, team, t: float, config, writer) -> None:
 def _open_log(config, log_dir: Path | None, seed: int) -> FlightLogWriter | None:
     if log_dir is None:
         return None
-    vehicles = {
-        n: {
-            "mass_kg": config.vehicles[n].mass_kg,
-            "radio": config.radio_of(n),
-            "rate_hz": config.radios[config.radio_of(n)].command_rate_hz,
-        }
-        for n in config.vehicle_names
-    }
-    formation = {
-        "name": config.formation.name,
-        "slots": {k: list(v) for k, v in config.formation.slots.items()},
-    }
-    controllers = {n: config.controller_for(n).variant for n in config.vehicle_names}
-    meta = flight_meta(
-        f"sim-{config.formation.name}-seed{seed}",
-        vehicles,
-        formation,
-        controllers,
-        seed=seed,
-        source_config=str(config.source),
-    )
+    meta = compose.flight_meta_of(config, f"sim-{config.formation.name}-seed{seed}", seed=seed)
     return FlightLogWriter(Path(log_dir), "sim", meta)
 
 
