@@ -5,7 +5,8 @@ Studies are found by their ``paper`` tag (``centre``, ``bottom``, ``tight``) and
 ``vary`` role. Relative improvements are ``100 (1 - a / b)`` of the mean over the study's
 scenarios of each case's mean, as the paper's "on average" (a: the better variant, b: the
 baseline). Two cases "match" when their mean +- std error bars overlap (how one reads the
-paper's Figs. 2 and 3). Every check says what it compared; a check without the data it needs
+paper's Figs. 2 and 3; with fewer than two trials a case has no error bar, and the match is
+not checked). Every check says what it compared; a check without the data it needs
 is reported as not checked (``holds = None``), never as holding.
 """
 
@@ -82,6 +83,8 @@ class Table:
         x, y = self.get(*a), self.get(*b)
         if x is None or y is None or not _finite(x.mean[key], y.mean[key]):
             return None
+        if min(x.ok, y.ok) < 2:
+            return None  # no spread to compare with
         return abs(x.mean[key] - y.mean[key]) <= x.std[key] + y.std[key]
 
 

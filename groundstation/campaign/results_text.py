@@ -186,6 +186,32 @@ def _notes() -> list[str]:
         "downwash differs from the DW model, not how much it did in the paper's lab.",
         "- RMSE and z_max cover the stacked flight; the join column shows the transient of "
         "sliding into the downwash.",
+        "- Solve times and late ticks are wall-clock measurements taken while the campaign "
+        "shares the cores with its other trials (and anything else running): they do not "
+        "change the simulated flight, and docs/controllers.md has the real-time figures.",
+        "",
+        "## Running campaigns",
+        "",
+        "```",
+        "python -m groundstation campaign config/campaigns/paper.toml            # all cores",
+        "python -m groundstation campaign FILE --workers 2 --out runs/campaigns/x  # resumable",
+        "python -m groundstation campaign FILE --trials 1   # a quick look (one seed per case)",
+        "python -m groundstation campaign FILE --report docs/results.md  # regenerate this file",
+        "```",
+        "",
+        "An interrupted campaign continues where it stopped (one record per finished trial "
+        "under `<out>/records/`; failed trials are run again, and records made by other code "
+        "or files are not reused). Scenario files: `config/scenarios/`; campaign files: "
+        "`config/campaigns/` (keys documented in `paper.toml`). From Python, any "
+        "`concurrent.futures.Executor` runs the trials, e.g. a dask cluster:",
+        "",
+        "```python",
+        "from dask.distributed import Client",
+        "from groundstation.campaign import run_campaign",
+        'client = Client("tcp://scheduler:8786")  # workers need this project installed',
+        'run_campaign("config/campaigns/paper.toml", "/shared/runs/paper", '
+        "executor=client.get_executor())",
+        "```",
         "",
     ]
 
