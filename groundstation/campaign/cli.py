@@ -48,7 +48,12 @@ def _arguments(p: argparse.ArgumentParser) -> None:
 @command("campaign", "run a campaign of simulated trials (resumable) and write its summary")
 def run(args: argparse.Namespace) -> int:
     from groundstation.campaign import load_campaign, run_campaign
-    from groundstation.campaign.report import summary, throughput_line, write_results
+    from groundstation.campaign.report import (
+        summary,
+        this_run_line,
+        throughput_line,
+        write_results,
+    )
 
     campaign = load_campaign(args.campaign)
     if args.trials is not None:
@@ -63,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
         f"{result.flown} trials flown, {result.skipped} already recorded; "
         f"{data['ok']} of {data['trials']} ok"
     )
+    _say(this_run_line(data["throughput"]))
     _say(throughput_line(data["throughput"]))
     for e in data["errors"]:
         _say(f"  error: {e['trial_id']}: {e['error']}")

@@ -90,7 +90,7 @@ def study_figure(rows: list[Aggregate], variants, title: str, role: str, path: P
         ax.grid(alpha=0.3)
         ax.set_ylim(bottom=0.0)
     axes[0].legend(fontsize=8, ncols=2)
-    axes[0].set_title(f"{title}: {role} vehicle (mean ± std; x: a trial collided)")
+    axes[0].set_title(f"{title}\n{role} vehicle: mean ± std (x: a trial collided)", fontsize=9)
     return _save(fig, path)
 
 
@@ -118,7 +118,7 @@ def time_history_figure(log_dir: Path, roles: dict[str, str], title: str, path: 
     for ax in (ax_z, ax_t):
         ax.grid(alpha=0.3)
     ax_z.legend(fontsize=8)
-    ax_z.set_title(f"{title}: z (reference dashed) and thrust")
+    ax_z.set_title(f"{title}: z (reference dashed) and thrust", fontsize=9)
     return _save(fig, path)
 
 

@@ -211,7 +211,7 @@ def _keeps_performance(t: Table, wide: list[str], narrow: list[str]) -> Finding:
         for v in ("l1_knode_dw_mpc", "knode_dw_mpc", "l1_dw_mpc", "l1_mpc"):
             kept = t.overlap((s3, v), (s4, v), "rmse_m")
             ratio = t.mean(s3, v, "rmse_m") / t.mean(s4, v, "rmse_m")
-            parts.append(f"{name} {v}: RMSE x{ratio:.2f} ({'kept' if kept else 'not kept'})")
+            parts.append(f"{name} {v}: RMSE x{ratio:.2f} ({_kept(kept)})")
             verdicts.append(kept == (v == "l1_knode_dw_mpc") if kept is not None else None)
     return Finding(
         "At z2 = 0.3 m only L1 KNODE-DW MPC keeps its z2 = 0.4 m tracking on the bottom vehicle",
@@ -365,4 +365,8 @@ def _finite(*xs: float) -> bool:
 
 
 def _yes(value: bool | None) -> str:
-    return {True: "match", False: "no match", None: "no data"}[value]
+    return {True: "match", False: "no match", None: "n/a (< 2 trials)"}[value]
+
+
+def _kept(value: bool | None) -> str:
+    return {True: "kept", False: "not kept", None: "n/a (< 2 trials)"}[value]

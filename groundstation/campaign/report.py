@@ -36,9 +36,14 @@ _SEGMENT_COLUMNS = [(s, k) for s in SEGMENTS for k in records.METRICS]
 
 
 def throughput(result) -> dict[str, float]:
-    """Simulated flight seconds per wall second: this invocation, all invocations (runs.json),
-    and one trial on one worker (median)."""
-    runs = _runs(result.out_dir)
+    """Simulated flight seconds per wall second: this invocation; the whole campaign (every
+    invocation into this output folder that flew trials with the current code, runs.json);
+    one trial on one worker (median over the records)."""
+    runs = [
+        r
+        for r in _runs(result.out_dir)
+        if r.get("code") == result.code and r.get("trials_flown", 0) > 0
+    ]
     ok = [r for r in result.records if r.ok and r.wall_s > 0]
     per_trial = sorted(r.sim_s / r.wall_s for r in ok)
     total_wall = sum(r["wall_s"] for r in runs)
@@ -47,11 +52,12 @@ def throughput(result) -> dict[str, float]:
         "this_run_sim_s": result.sim_s,
         "this_run_wall_s": result.wall_s,
         "this_run_x": result.sim_s / result.wall_s if result.wall_s > 0 else math.nan,
-        "all_runs_sim_s": total_sim,
-        "all_runs_wall_s": total_wall,
-        "all_runs_x": total_sim / total_wall if total_wall > 0 else math.nan,
+        "campaign_sim_s": total_sim,
+        "campaign_wall_s": total_wall,
+        "campaign_invocations": len(runs),
+        "campaign_x": total_sim / total_wall if total_wall > 0 else math.nan,
         "per_trial_x_median": per_trial[len(per_trial) // 2] if per_trial else math.nan,
-        "workers": result.workers,
+        "workers": max((r.get("workers", 0) for r in runs), default=result.workers),
     }
 
 
@@ -190,10 +196,19 @@ def _interpretation(path: Path) -> str | None:
 
 
 def throughput_line(t: dict) -> str:
+    """The whole campaign's simulated seconds per wall second (and one trial's)."""
     return (
-        f"Throughput: this run simulated {t['this_run_sim_s']:.0f} s of flight in "
-        f"{t['this_run_wall_s']:.0f} s wall ({t['this_run_x']:.2f}x real time); all runs "
-        f"{t['all_runs_x']:.2f}x; one trial on one worker {t['per_trial_x_median']:.2f}x (median)."
+        f"Throughput: {t['campaign_sim_s']:.0f} s of flight simulated in "
+        f"{t['campaign_wall_s']:.0f} s wall ({t['campaign_x']:.2f}x real time; "
+        f"{t['workers']} worker processes, {t['campaign_invocations']} invocation(s)); one "
+        f"trial on one worker {t['per_trial_x_median']:.2f}x real time (median)."
+    )
+
+
+def this_run_line(t: dict) -> str:
+    return (
+        f"This run: {t['this_run_sim_s']:.0f} s of flight in {t['this_run_wall_s']:.0f} s "
+        f"wall ({t['this_run_x']:.2f}x real time)."
     )
 
 

@@ -66,6 +66,7 @@ class CampaignResult:
     wall_s: float
     sim_s: float
     workers: int
+    code: str = ""  # fingerprint of the flight code (campaigns.code_fingerprint)
 
     @property
     def failed(self) -> list[TrialRecord]:
@@ -197,6 +198,7 @@ def run_campaign(
         wall_s,
         sum(r.sim_s for r in flown),
         n_workers if own else 0,
+        specs[0].code if specs else "",
     )
     _log_run(out, started_utc, result, executor)
     report.write_outputs(result)
@@ -255,6 +257,7 @@ def _log_run(out: Path, started_utc: str, result: CampaignResult, executor) -> N
             "sim_s": result.sim_s,
             "workers": result.workers,
             "executor": "ProcessPoolExecutor" if executor is None else type(executor).__name__,
+            "code": result.code,
         }
     )
     records.write_json_atomic(path, runs)
