@@ -45,7 +45,11 @@ def campaign_figures(result, aggs: list[Aggregate], out_dir: Path, prefix: str =
                 (
                     r
                     for r in result.records
-                    if r.study == st.name and r.variant == st.time_history and r.ok and r.log_dir
+                    if r.study == st.name
+                    and r.variant == st.time_history
+                    and r.ok
+                    and r.log_dir
+                    and (result.out_dir / r.log_dir).is_dir()
                 ),
                 None,
             )
