@@ -29,7 +29,10 @@ def _residual(path: str) -> knode.KnodeResidual:
 
 def residual_for(config, vehicle: str) -> knode.KnodeResidual | None:
     """The KNODE-DW residual a vehicle's controller needs (None for the other variants)."""
-    settings = config.controller_for(vehicle)
+    return _residual_of(vehicle, config.controller_for(vehicle))
+
+
+def _residual_of(vehicle: str, settings) -> knode.KnodeResidual | None:
     if settings.downwash_model != "knode_dw":
         return None
     path = Path(settings.knode_model) if settings.knode_model else knode.default_model_path()
@@ -50,13 +53,25 @@ def command_period_s(config, vehicle: str) -> float:
 
 
 def build_controller(config, vehicle: str, compile_code: bool = True) -> VehicleController:
-    """The controller of one vehicle as its config says."""
-    return VehicleController(
+    """The controller of one vehicle as its config says. Controllers keep no flight state
+    (it travels in ControllerState), so one built for the same settings is reused."""
+    return _controller(
         vehicle,
         config.controller_for(vehicle),
         config.vehicles[vehicle].mass_kg,
         command_period_s(config, vehicle),
-        residual=residual_for(config, vehicle),
+        compile_code,
+    )
+
+
+@cache
+def _controller(vehicle, settings, mass_kg, period_s, compile_code):
+    return VehicleController(
+        vehicle,
+        settings,
+        mass_kg,
+        period_s,
+        residual=_residual_of(vehicle, settings),
         compile_code=compile_code,
     )
 

@@ -31,6 +31,7 @@ import numpy as np
 from groundstation.config import load_config
 from groundstation.control.controller import VehicleController
 from groundstation.control.settings import VARIANTS, ControllerSettings
+from groundstation.processes.common import set_realtime
 from groundstation.sim import simulate
 from models import knode
 
@@ -43,23 +44,35 @@ def residual() -> tuple[knode.KnodeResidual, str]:
         return knode.load_knode(path), f"shipped model {path.name}"
     base = knode.init_residual(knode.architecture("hardware"), seed=0)
     rng = np.random.default_rng(0)
-    arrays = {k: (rng.normal(scale=0.5, size=v.shape) if k.startswith("force.") and
-                  "scale" not in k else v) for k, v in base.arrays().items()}
-    return knode.from_arrays(base.arch, arrays, base.input_mean, base.input_std), \
-        "fixed random hardware-size network (no shipped model)"
+    arrays = {
+        k: (
+            rng.normal(scale=0.5, size=v.shape)
+            if k.startswith("force.") and "scale" not in k
+            else v
+        )
+        for k, v in base.arrays().items()
+    }
+    return knode.from_arrays(
+        base.arch, arrays, base.input_mean, base.input_std
+    ), "fixed random hardware-size network (no shipped model)"
 
 
 def variant_times(model_path: Path | None) -> dict[str, dict[str, float]]:
     cfg = load_config(ROOT / "config" / "two_stack.toml")
     out = {}
     for variant in VARIANTS:
-        ctrl = {k: replace(v, variant=variant, knode_model=str(model_path or ""))
-                for k, v in cfg.controllers.items()}
+        ctrl = {
+            k: replace(v, variant=variant, knode_model=str(model_path or ""))
+            for k, v in cfg.controllers.items()
+        }
         result = simulate(replace(cfg, controllers=ctrl), seed=0)
         times = np.concatenate([_solve_times(result, n) for n in result.vehicles])
-        out[variant] = {"median_ms": float(np.median(times)),
-                        "p99_ms": float(np.percentile(times, 99)),
-                        "max_ms": float(np.max(times)), "solves": int(times.size)}
+        out[variant] = {
+            "median_ms": float(np.median(times)),
+            "p99_ms": float(np.percentile(times, 99)),
+            "max_ms": float(np.max(times)),
+            "solves": int(times.size),
+        }
     return out
 
 
@@ -73,10 +86,12 @@ def step_response() -> dict[str, float]:
     return settle_times()
 
 
-def _realtime_worker(rate_hz: float, seconds: float, model: str, queue) -> None:
+def _realtime_worker(rate_hz: float, seconds: float, model: str, fifo: bool, queue) -> None:
     res = knode.load_knode(model) if model else residual()[0]
     settings = ControllerSettings(variant="l1_knode_dw_mpc")
     ctrl = VehicleController("bench", settings, 0.034, 1.0 / rate_hz, residual=res)
+    if fifo:  # as the runtime's controller processes run (groundstation/processes/common.py)
+        set_realtime(40)
     state = ctrl.initial_state()
     n = settings.horizon_steps
     period = 1.0 / rate_hz
@@ -101,15 +116,24 @@ def _realtime_worker(rate_hz: float, seconds: float, model: str, queue) -> None:
             late += 1
             while next_tick < time.perf_counter():  # skip missed ticks, keep the grid
                 next_tick += period
-    queue.put({"rate_hz": rate_hz, "ticks": ticks, "late": late,
-               "median_ms": float(np.median(solve)), "p99_ms": float(np.percentile(solve, 99))})
+    queue.put(
+        {
+            "rate_hz": rate_hz,
+            "ticks": ticks,
+            "late": late,
+            "median_ms": float(np.median(solve)),
+            "p99_ms": float(np.percentile(solve, 99)),
+        }
+    )
 
 
-def realtime(seconds: float, model: str) -> list[dict[str, float]]:
+def realtime(seconds: float, model: str, fifo: bool) -> list[dict[str, float]]:
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
-    procs = [ctx.Process(target=_realtime_worker, args=(r, seconds, model, queue))
-             for r in (400.0, 400.0, 200.0)]
+    procs = [
+        ctx.Process(target=_realtime_worker, args=(r, seconds, model, fifo, queue))
+        for r in (400.0, 400.0, 200.0)
+    ]
     for p in procs:
         p.start()
     results = [queue.get(timeout=seconds + 120) for _ in procs]
@@ -122,6 +146,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="real-time run length")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument(
+        "--no-realtime",
+        action="store_true",
+        help="keep the default scheduler (no SCHED_FIFO) in the real-time run",
+    )
+    parser.add_argument("--only-realtime", action="store_true")
     args = parser.parse_args()
     model, model_note = residual()
     shipped = knode.default_model_path()
@@ -131,24 +161,34 @@ def main() -> None:
         fallback.parent.mkdir(exist_ok=True)
         knode.save_knode(model, fallback)
         model_path = fallback
-    figures: dict = {"machine": f"{platform.machine()} {platform.processor()} "
-                                f"{mp.cpu_count()} cpu", "knode_model": model_note}
+    figures: dict = {
+        "machine": f"{platform.machine()} {platform.processor()} {mp.cpu_count()} cpu",
+        "knode_model": model_note,
+    }
     print(f"KNODE-DW residual: {model_note}")
-    print(f"{'variant':18} {'median ms':>10} {'p99 ms':>8} {'max ms':>8} {'solves':>7}")
-    for variant, f in variant_times(model_path).items():
-        figures[variant] = f
-        print(f"{variant:18} {f['median_ms']:10.3f} {f['p99_ms']:8.3f} {f['max_ms']:8.3f} "
-              f"{f['solves']:7d}")
-    steps = step_response()
-    figures["step_response"] = steps
-    print("step response (nominal MPC, undisturbed plant): " +
-          ", ".join(f"{k} {v:.2f}" for k, v in steps.items()))
-    rt = realtime(args.seconds, str(model_path))
+    if not args.only_realtime:
+        print(f"{'variant':18} {'median ms':>10} {'p99 ms':>8} {'max ms':>8} {'solves':>7}")
+        for variant, f in variant_times(model_path).items():
+            figures[variant] = f
+            print(
+                f"{variant:18} {f['median_ms']:10.3f} {f['p99_ms']:8.3f} "
+                f"{f['max_ms']:8.3f} {f['solves']:7d}"
+            )
+        steps = step_response()
+        figures["step_response"] = steps
+        print(
+            "step response (nominal MPC, undisturbed plant): "
+            + ", ".join(f"{k} {v:.2f}" for k, v in steps.items())
+        )
+    rt = realtime(args.seconds, str(model_path), fifo=not args.no_realtime)
     figures["realtime_400_400_200"] = rt
-    print(f"real time, {args.seconds:.0f} s, L1 KNODE-DW, one process per vehicle:")
+    sched = "default scheduler" if args.no_realtime else "SCHED_FIFO"
+    print(f"real time, {args.seconds:.0f} s, L1 KNODE-DW, one process per vehicle, {sched}:")
     for r in rt:
-        print(f"  {r['rate_hz']:5.0f} Hz: {r['late']} late of {r['ticks']} ticks, solve median "
-              f"{r['median_ms']:.3f} ms, p99 {r['p99_ms']:.3f} ms")
+        print(
+            f"  {r['rate_hz']:5.0f} Hz: {r['late']} late of {r['ticks']} ticks, solve median "
+            f"{r['median_ms']:.3f} ms, p99 {r['p99_ms']:.3f} ms"
+        )
     if args.json:
         print(json.dumps(figures))
 
