@@ -196,7 +196,13 @@ def _control(v: _Vehicle, team, t: float, config, writer) -> None:
     neighbours = [o.observed for o in team.values() if o is not v and o.observed is not None]
     ahead = v.table.sample(horizon)
     v.ctrl_state, out = ctrl.step(
-        v.ctrl_state, v.observed, neighbours, t, ahead, measured_t_s=v.observed_t
+        v.ctrl_state,
+        v.observed,
+        neighbours,
+        t,
+        ahead,
+        deadline_ms=np.inf,
+        measured_t_s=v.observed_t,
     )
     radio = config.radio_of(v.name)
     period_ms = 1e3 / config.radios[radio].command_rate_hz

@@ -3,7 +3,7 @@
 ``VehicleController.step`` takes the vehicle's own state, its neighbours' states, the time and
 the reference over the horizon, and returns a command with its diagnostics. Its memory is the
 :class:`ControllerState` passed in and out, so a run can be replayed step by step. This is
-what each radio process runs per vehicle; it is equally usable from a notebook.
+what each controller process of the runtime runs; it is equally usable from a notebook.
 
 States are 10-vectors [p (m, world), v (m/s, world), q (xyzw, body to world)].
 """
@@ -70,6 +70,7 @@ class VehicleController:
             raise ValueError(f"{name}: variant {settings.variant} needs a KNODE-DW residual")
         gravity = model_params.environment().gravity_m_s2
         self.name = name
+        self.command_period_s = command_period_s
         self.settings = settings
         self.mass = mass_kg
         self.gravity = gravity
@@ -109,12 +110,15 @@ class VehicleController:
         t_s: float,
         reference: np.ndarray,
         yaw_rad: float = 0.0,
-        deadline_ms: float = np.inf,
+        deadline_ms: float | None = None,
         measured_t_s: float | None = None,
     ) -> tuple[ControllerState, ControlOutput]:
         """One control step at t_s. ``reference`` is (N+1, 6) [p, v] at t_s + k step_s;
+        ``deadline_ms`` bounds the solve (default: the command period; inf: none);
         ``measured_t_s`` is when ``own`` was measured (default t_s): the L1 module adapts
         once per new measurement."""
+        if deadline_ms is None:
+            deadline_ms = 1e3 * self.command_period_s
         own = np.asarray(own, dtype=float)
         rows = self.neighbour_rows(own, neighbours)
         l1_state = state.l1

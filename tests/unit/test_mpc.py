@@ -21,7 +21,8 @@ HOVER = np.r_[0.0, 0.0, 1.0, 0, 0, 0, 0, 0, 0, 1.0]
 def make(mode="rti", clock=None, **kw):
     settings = ControllerSettings(variant="mpc", mode=mode, **kw)
     extra = {"clock": clock} if clock else {}
-    return VehicleController("cf", settings, MASS, 0.0025, compile_code=False, **extra)
+    # a 1 s command period: no deadline unless a test gives one
+    return VehicleController("cf", settings, MASS, 1.0, compile_code=False, **extra)
 
 
 def reference_to(ctrl, target):
@@ -105,7 +106,7 @@ def test_without_a_plan_a_late_solve_hovers():
 
 def test_a_neighbour_with_an_unknown_state_is_left_out():
     settings = ControllerSettings(variant="dw_mpc")
-    ctrl = VehicleController("cf", settings, MASS, 0.0025, compile_code=False)
+    ctrl = VehicleController("cf", settings, MASS, 1.0, compile_code=False)
     above = np.r_[0, 0, 1.3, 0, 0, 0, 0, 0, 0, 1.0]
     broken = np.r_[0, 0, np.inf, np.zeros(NX - 3)]
     ref = reference_to(ctrl, HOVER[POS])
