@@ -114,46 +114,35 @@ def build_plant(config, seed: int | None = None, extra_interactions=()) -> Plant
     return Plant(settings, vehicles, [*builtin, *extra_interactions])
 
 
-def solver_budget_ms(config, vehicle: str) -> float:
-    """The time one solve of this vehicle may take: its radio's period shared by the vehicles
-    on the radio [ms]."""
-    radio = config.radio_of(vehicle)
-    return 1e3 / config.radios[radio].command_rate_hz / len(config.vehicles_on(radio))
+def warm_solve_p95(controller, period_s: float, trials: int = 60) -> float:
+    """95th-percentile solve time [ms] of ``trials`` warm solves on a vehicle hovering under
+    a neighbour, ticked at ``period_s`` (the first quarter, which pages code in, is dropped)."""
+    import numpy as np
+
+    n = controller.settings.horizon_steps
+    own = np.r_[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    above = np.r_[0.0, 0.0, 1.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    ref = np.tile(np.r_[0.0, 0.0, 1.0, 0.0, 0.0, 0.0], (n + 1, 1))
+    state, times = controller.initial_state(), []
+    for k in range(trials):
+        state, out = controller.step(state, own, [above], k * period_s, ref, deadline_ms=np.inf)
+        times.append(out.solve_ms)
+    return float(np.percentile(times[trials // 4 :], 95))
 
 
 def check_solver_budget(
-    config, controllers: dict, trials: int = 60, fraction: float = 0.8
-) -> dict[str, float]:
-    """Time ``trials`` warm solves of each controller on a hovering stack and refuse a setup
-    whose 95th-percentile solve takes more than ``fraction`` of its budget (SetupError).
-
-    Returns the measured p95 per vehicle [ms]. Run it in the process that will fly the
-    controllers, before the flight."""
-    import numpy as np
-
-    measured = {}
-    for name, ctrl in controllers.items():
-        n = ctrl.settings.horizon_steps
-        own = np.r_[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
-        above = np.r_[0.0, 0.0, 1.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
-        ref = np.tile(np.r_[0.0, 0.0, 1.0, 0.0, 0.0, 0.0], (n + 1, 1))
-        state, times = ctrl.initial_state(), []
-        period = 1e-3 * solver_budget_ms(config, name)
-        for k in range(trials):
-            state, out = ctrl.step(state, own, [above], k * period, ref)
-            times.append(out.solve_ms)
-        p95 = float(np.percentile(times[trials // 4 :], 95))
-        measured[name] = p95
-        budget = solver_budget_ms(config, name)
-        if p95 > fraction * budget:
-            radio = config.radio_of(name)
-            raise SetupError(
-                f"{name}: the {ctrl.settings.variant} solve takes {p95:.2f} ms (p95) here, more "
-                f"than {fraction:.0%} of its {budget:.2f} ms budget ({radio} at "
-                f"{config.radios[radio].command_rate_hz:.0f} Hz shared by "
-                f"{len(config.vehicles_on(radio))} vehicles): lower the rate or the horizon"
-            )
-    return measured
+    controller, period_s: float, trials: int = 60, fraction: float = 0.8
+) -> float:
+    """Refuse (SetupError) a controller whose warm solves take more than ``fraction`` of its
+    command period here; returns the measured p95 [ms]. Run it where the controller flies."""
+    p95 = warm_solve_p95(controller, period_s, trials)
+    if p95 > fraction * 1e3 * period_s:
+        raise SetupError(
+            f"{controller.name}: the {controller.settings.variant} solve takes {p95:.2f} ms "
+            f"(p95) here, more than {fraction:.0%} of its {1e3 * period_s:.2f} ms command "
+            f"period: lower the rate or the horizon"
+        )
+    return p95
 
 
 def flight_meta_of(config, flight_id: str, **extra) -> dict:

@@ -171,23 +171,6 @@ class Inputs:
         ]  # fmt: skip
 
 
-def _warm_up(controller, reference, period_s: float, trials: int = 60) -> float:
-    """Solves on a hovering state before reporting ready (the first calls page in code and
-    caches); returns their 95th-percentile time [ms]. It is measured while the rest of the
-    graph starts, so it is pessimistic: main reports it, and warns when it exceeds
-    BUDGET_FRACTION of the period, but the flight's late ticks are the real measure."""
-    s = controller.settings
-    state = controller.initial_state()
-    x = np.r_[reference.sample(np.array([5.0]))[0][:6], 0.0, 0.0, 0.0, 1.0]
-    times = []
-    for k in range(trials):
-        t = 5.0 + period_s * k
-        ref = reference.sample(t + s.step_s * np.arange(s.horizon_steps + 1))
-        state, out = controller.step(state, x, [], t, ref, measured_t_s=t)
-        times.append(out.solve_ms)
-    return float(np.percentile(times[trials // 4 :], 95))
-
-
 def main(ctx: ProcessContext) -> None:
     cfg, vehicle = ctx.config, ctx.args.target
     if vehicle not in cfg.vehicles:
@@ -196,7 +179,9 @@ def main(ctx: ProcessContext) -> None:
     ctx.heartbeat("starting", force=True)
     controller = compose.build_controller(cfg, vehicle)
     reference = ReferenceTable.of(compose.references(cfg)[vehicle], dt=GRID_S)
-    p95 = _warm_up(controller, reference, period)
+    # measured while the rest of the graph starts, so pessimistic: a warning, not a refusal;
+    # the flight's late ticks are the real measure
+    p95 = compose.warm_solve_p95(controller, period)
     budget = f"warm solve p95 {p95:.2f} ms of a {period * 1e3:.2f} ms period"
     if p95 > BUDGET_FRACTION * period * 1e3:
         ctx.event("solver_budget_warning", vehicle, budget + ": expect late ticks")

@@ -21,24 +21,17 @@ def with_variant(cfg, variant, **controller):
 
 
 def test_a_rate_the_solver_cannot_meet_is_refused_before_flight():
-    fast = replace(
-        CONFIG,
-        radios={
-            k: replace(r, command_rate_hz=1000.0, capacity_packets_s=5000)
-            for k, r in CONFIG.radios.items()
-        },
-    )
-    fast = with_variant(fast, "mpc", horizon_steps=60)
-    ctrl = {"cf1": compose.build_controller(fast, "cf1", compile_code=False)}
-    with pytest.raises(compose.SetupError, match="budget"):
-        compose.check_solver_budget(fast, ctrl, trials=12)
+    cfg = with_variant(CONFIG, "mpc", horizon_steps=60)
+    ctrl = compose.build_controller(cfg, "cf1", compile_code=False)
+    with pytest.raises(compose.SetupError, match="command period"):
+        compose.check_solver_budget(ctrl, period_s=0.001, trials=12)
 
 
 def test_a_rate_the_solver_meets_passes():
     cfg = with_variant(CONFIG, "mpc")
-    ctrl = {"cf1": compose.build_controller(cfg, "cf1")}
-    measured = compose.check_solver_budget(cfg, ctrl, trials=40)
-    assert 0.0 < measured["cf1"] < compose.solver_budget_ms(cfg, "cf1")
+    ctrl = compose.build_controller(cfg, "cf1")
+    p95 = compose.check_solver_budget(ctrl, compose.command_period_s(cfg, "cf1"), trials=40)
+    assert 0.0 < p95 < 1e3 * compose.command_period_s(cfg, "cf1")
 
 
 def test_a_knode_variant_without_its_model_file_is_a_setup_error(tmp_path):
