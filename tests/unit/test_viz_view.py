@@ -144,7 +144,7 @@ def test_bad_arrays_are_rejected(tmp_path):
 def test_scene_from_the_shipped_config():
     scene = SceneSpec.from_config(load_config(CONFIG))
     assert scene.vehicles == VEHICLES
-    assert scene.separation_m == (0.1, 0.12)
+    assert scene.separation_m == (0.1, 0.1)
     assert scene.geofence_m == ((-1.5, -1.5, -0.1), (3.5, 1.5, 2.0))
     with pytest.raises(ValueError, match="repeat"):
         SceneSpec(("cf1", "cf1"))
