@@ -21,14 +21,17 @@ def _flight_arguments(p: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     p.add_argument("--viewer", choices=("save", "spawn", "off"), default=None,
                    help="override the config's viewer mode")  # fmt: skip
-    p.add_argument("--no-realtime", action="store_true",
-                   help="do not ask for real-time scheduling (SCHED_FIFO)")  # fmt: skip
+    p.add_argument(
+        "--realtime", action="store_true",
+        help="ask for real-time scheduling (SCHED_FIFO by role); off by default: on a 2-core "
+        "machine it starved the controllers (docs/runtime.md)",
+    )  # fmt: skip
 
 
 def _fly(args: argparse.Namespace, mock_only: bool) -> int:
     from groundstation.launch import run_cli
 
-    return run_cli(args.config, args.viewer, args.run_root, not args.no_realtime, mock_only)
+    return run_cli(args.config, args.viewer, args.run_root, args.realtime, mock_only)
 
 
 @command("dry-run", "fly the tight formation through the process graph on mock hardware")

@@ -68,7 +68,7 @@ class LaunchOptions:
     connect_timeout_s: float = 180.0
     shutdown_timeout_s: float = 5.0
     raise_priority: bool = True
-    realtime: bool = True
+    realtime: bool = False
     say: Callable[[str], None] = lambda line: None
     on_phase: Callable[[str, Launcher], None] | None = None
 
@@ -332,7 +332,7 @@ def run_cli(
     config: str | Path,
     viewer: str | None = None,
     run_root: str | Path | None = None,
-    realtime: bool = True,
+    realtime: bool = False,
     mock_only: bool = False,
 ) -> int:
     """``groundstation dry-run`` / ``fly``: launch, print progress and the summary; exit code
