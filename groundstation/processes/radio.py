@@ -24,7 +24,7 @@ import math
 import zmq
 
 from drivers import registry
-from drivers.radio.setpoint import Setpoint, ThrustCalibration, encode_setpoint
+from drivers.radio.setpoint import Setpoint, encode_setpoint
 from groundstation.bus import topics
 from groundstation.messages import Command, LinkStats, TimingStats, Verdict
 from groundstation.processes.common import ProcessContext, main_of
@@ -45,7 +45,11 @@ class LinkGuard:
         self.failsafe = failsafe
         self.last_command_s = dict.fromkeys(vehicles, -math.inf)
         self.last_sent_s = dict.fromkeys(vehicles, -math.inf)
-        self.thrust_on = dict.fromkeys(vehicles, False)
+        # A radio that (re)starts does not know what its vehicles hold: until a command arrives
+        # it treats them as thrusting, so that a slow re-subscription after a restart ends in
+        # zero thrust after CONTROLLER_TIMEOUT_S, not in the firmware holding the last thrust
+        # for its 2 s watchdog.
+        self.thrust_on = dict.fromkeys(vehicles, True)
         self.period_ms = dict.fromkeys(vehicles, 0.0)
         self.late = dict.fromkeys(vehicles, 0)
         self.cut_until_s = dict.fromkeys(vehicles, -math.inf)
@@ -81,14 +85,7 @@ def main(ctx: ProcessContext) -> None:
         raise ValueError(f"--target must name a radio of the config, got {radio!r}")
     vehicles = cfg.vehicles_on(radio)
     period = 1.0 / cfg.radios[radio].command_rate_hz
-    calibration = {
-        v: ThrustCalibration(
-            cfg.vehicles[v].thrust.firmware,
-            cfg.vehicles[v].thrust.max_thrust_per_motor_n,
-            cfg.vehicles[v].thrust.battery_compensated,
-        )
-        for v in vehicles
-    }
+    calibration = {v: cfg.vehicles[v].thrust for v in vehicles}
     link = registry.radio_link(cfg, radio, registry.EdgeContext(ctx.bus, ctx.pub, ctx.clock))
     link.connect(CONNECT_TIMEOUT_S)
     subs = {

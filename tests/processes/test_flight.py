@@ -83,9 +83,9 @@ def kill_in_hold(name):
 
 @pytest.mark.xfail(
     strict=False,
-    reason="open safety bug: after radio_a is killed, its restart does not always reach every "
-    "vehicle before the firmware watchdog's 2 s; a vehicle can climb on its held thrust (seen: "
-    "cf2 +10.7 m in one CI run, < 1.5 m in others). Reported in the closing note.",
+    reason="open safety bug: after radio_a is killed and restarted, cf2 often keeps its held "
+    "thrust until the firmware watchdog's 2 s and climbs (seen +6 to +10.7 m in 4 of 6 runs; "
+    "cf1 on the same radio recovers). Reported in the closing note.",
 )
 def test_killing_a_radio_makes_everyone_fail_safe(fly):
     killed, on_phase = kill_in_hold("radio_a")
