@@ -45,7 +45,7 @@ class ControlOutput:
     """A command and its diagnostics."""
 
     u: np.ndarray  # [thrust N, wx, wy, wz rad/s], body rates in the body frame
-    status: str  # ok | late_fallback | fallback_plan | hover
+    status: str  # ok | late | fallback_plan | hover
     solve_ms: float
     iterations: int
     a_model: np.ndarray  # modelled interaction acceleration now [m/s^2, world]

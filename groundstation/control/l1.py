@@ -149,6 +149,10 @@ class L1Adaptation:
           thrust the rotors give: the command within the thrust bounds through the lag of
           ``thrust_lag_s``. A gap longer than ``max_period_s`` (or none yet) restarts the
           predictor at the measurement and keeps the filtered estimate.
+        - **Bursts**: a measurement less than ``min_period_s`` after the previous one leaves
+          the state as it is (the next one adapts over the whole gap). The adaptation gain
+          grows as 1/T: frames that reach the ground together (a starved or batching mocap
+          link) would otherwise turn velocity noise into an estimate at its cap.
         - **Anti-windup** ("freeze"): while u_cmd has an input at its bound or the vehicle is
           on the floor, the predictor restarts at each measurement and the estimate is held:
           a saturated mixer and the floor's reaction are forces the model does not have, and
@@ -161,6 +165,7 @@ class L1Adaptation:
         st = self.settings
         f = {name: state[sl] for name, sl in L1_FIELDS.items()}
         period = t_s - f["t_s"]
+        early = ca.logic_and(period >= 0.0, period < st.min_period_s)
         valid = ca.logic_and(period > 0.0, period <= self.max_period)
         period = ca.if_else(valid, period, self.max_period)  # finite in both branches
         command = ca.fmin(ca.fmax(u_cmd[0], self.lo[0]), self.hi[0])
@@ -186,7 +191,7 @@ class L1Adaptation:
         )
         if st.anti_windup == "freeze":
             adapted = ca.if_else(self.frozen(position, u_cmd), held, adapted)
-        return ca.if_else(valid, adapted, restart)
+        return ca.if_else(early, state, ca.if_else(valid, adapted, restart))
 
     def frozen(self, position, u_cmd):
         """1 when the adaptation holds: an input of u_cmd at its bound, or on the floor."""

@@ -20,8 +20,9 @@ conic interface), whose active set is re-solved once more to certify and polish 
 
 Failure handling never raises and never returns NaN: a failed QP, a non-finite solution or a
 solve over its deadline returns the previous plan's input at the current time
-(``fallback_plan`` / ``late_fallback``), and once that plan has run out, a hover input
-(``hover``).
+(``fallback_plan``), and once that plan has run out, a hover input (``hover``). A solve
+that ends after its deadline still returns its own plan's input (``late``): it comes from
+the newest state, so it beats the previous plan (counted as a late tick by the caller).
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from groundstation.control.tick import SCALARS, Buffers
 from models.state import NU, NX
 
 STATUS_OK = "ok"
-STATUS_LATE = "late_fallback"
+STATUS_LATE = "late"
 STATUS_FAILED = "fallback_plan"
 STATUS_HOVER = "hover"
 DEFECT_RESET = 10.0  # largest dynamics defect of a warm start that is kept [m, m/s, 1]
@@ -198,18 +199,12 @@ class Mpc:
             return MpcResult(
                 u0, STATUS_OK, solve_ms, iterations, True, new_plan, a_model, path, reset
             )
-        return self._fallback(
-            plan,
-            t_s,
-            u_ref,
-            STATUS_LATE,
-            start,
-            iterations,
-            True,
-            new_plan,
-            a_model,
-            solve_ms,
-            path,
+        # over its deadline: the new plan is still built on the newest state, so its input in
+        # force when the solve ended beats the older plan's (and a first plan beats a hover)
+        u_late = new_plan.input_at(t_s + solve_ms * 1e-3)
+        u_late = w[NX : NX + NU] if u_late is None else u_late
+        return MpcResult(
+            u_late.copy(), STATUS_LATE, solve_ms, iterations, True, new_plan, a_model, path, reset
         )
 
     def _bounded(self, inexact_ok: bool):

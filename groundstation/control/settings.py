@@ -19,7 +19,10 @@ class L1Settings:
     low-pass cut-off alpha [rad/s] (4: at 8 the estimate's noise, std 0.15 m/s^2 in z at
     hover on the mock plant, doubled z_max against MPC without L1; docs/controllers.md); the
     adaptation period T is the time between velocity
-    measurements, and a gap longer than ``max_period_s`` restarts the predictor;
+    measurements, and a gap longer than ``max_period_s`` restarts the predictor; a measurement
+    less than ``min_period_s`` after the previous one is skipped (the gain grows as 1/T, and
+    frames that reach the ground in a burst, 0.2-0.6 ms apart from a starved mocap process,
+    drove the estimate to its cap in the dry-run; default: half of a 120 Hz frame period);
     ``thrust_lag_s`` is the time constant of the thrust response the predictor assumes (0: the
     command itself, as eq. 4; default: the 0.05 s motor time constant of models/params plus
     ~10 ms of radio and mocap delay), applied to the command within the thrust bounds.
@@ -34,6 +37,7 @@ class L1Settings:
     a_diag: tuple[float, ...] = bounded((-5.0, -5.0, -5.0), lt=0.0, length=3)
     cutoff_rad_s: float = bounded(4.0, gt=0.0, le=500.0)
     max_period_s: float = bounded(0.1, gt=0.0, le=1.0)
+    min_period_s: float = bounded(0.004, ge=0.0, le=0.1)
     thrust_lag_s: float = bounded(0.06, ge=0.0, le=1.0)
     max_accel_m_s2: float = bounded(12.0, gt=0.0)
     anti_windup: Literal["freeze", "none"] = "freeze"

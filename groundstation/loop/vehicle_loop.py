@@ -25,7 +25,7 @@ from groundstation.loop.descent import LandingReference
 from groundstation.loop.link_guard import column_clear
 from groundstation.loop.modes import control_mode, on_floor
 
-_STATUS = {"ok": "ok", "late_fallback": "fallback_plan", "fallback_plan": "fallback_plan"}
+_STATUS = {"ok": "ok", "late": "ok", "fallback_plan": "fallback_plan"}
 LANDED_AFTER_S = 0.5
 DESCENT_GRACE_S = 2.0
 COLUMN_RADIUS_M = 0.25

@@ -12,7 +12,7 @@ import math
 
 from groundstation.safety.actions import Finding
 
-SOLVES = ("ok", "late_fallback", "fallback_plan", "hover")
+SOLVES = ("ok", "late", "fallback_plan", "hover")
 """Statuses of a controller step (groundstation/control/mpc.py); other statuses are loop
 modes (idle, zero, cut, ...) and say nothing about the solver."""
 FAILED = ("fallback_plan",)

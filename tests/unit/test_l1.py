@@ -6,7 +6,7 @@ import numpy as np
 from groundstation.control.l1 import L1Adaptation
 from groundstation.control.settings import L1Settings
 
-MASS, G, T = 0.034, 9.81, 0.0025
+MASS, G, T = 0.034, 9.81, 1.0 / 120.0  # T: the motion-capture period [s]
 UP = np.array([0.0, 0.0, 1.0])
 
 
@@ -27,7 +27,7 @@ def test_estimate_converges_to_the_disturbance_with_its_own_sign():
     d = np.array([0.3, -0.2, -1.5])
     state = simulate(d)
     # The piecewise-constant law of eq. 5 cancels the prediction error one step late, so in
-    # steady state it recovers e^{AT} d: a 1.2 % shortfall at A = -5, T = 2.5 ms.
+    # steady state it recovers e^{AT} d: a 4 % shortfall at A = -5, T = 1/120 s.
     lag = np.exp(np.asarray(L1Settings().a_diag) * T)
     np.testing.assert_allclose(state.sigma_hat, lag * d, rtol=1e-6)
     # the model-side term is the filtered disturbance, U_sigma is its negative
@@ -132,3 +132,28 @@ def test_the_predictor_sees_the_thrust_within_its_bounds():
     at_bound = l1.update(state, t, v, UP, 0.62)
     above = l1.update(state, t, v, UP, 5.0)  # a command the rotors cannot give
     np.testing.assert_allclose(above.as_vector(), at_bound.as_vector())
+
+
+def _worst_estimate(times, settings):
+    """Largest |estimate| component [m/s^2] at hover with velocity noise (std 3 cm/s)."""
+    bounds = (np.r_[0.0, -6.0, -6.0, -6.0], np.r_[0.62, 6.0, 6.0, 6.0])
+    l1 = L1Adaptation(settings, MASS, G, 0.1, bounds)
+    state, rng, worst = l1.initial(), np.random.default_rng(0), 0.0
+    for t in times:
+        v = rng.normal(0.0, 0.03, 3)
+        state = l1.update(state, t, v, UP, MASS * G, position=np.r_[0.0, 0.0, 1.0])
+        worst = max(worst, float(np.abs(state.disturbance_estimate).max()))
+    return worst
+
+
+def test_frames_arriving_in_a_burst_do_not_wind_the_estimate_up():
+    """Every tenth 120 Hz frame followed by two more 0.3 and 0.6 ms later (what a starved
+    mocap process publishes): those are skipped, and the estimate stays as small as on the
+    regular stream; adapting on them (min_period_s = 0) puts it at its cap."""
+    regular = np.arange(0.0, 3.0, T)
+    burst = np.sort(np.concatenate([regular, regular[::10] + 3e-4, regular[::10] + 6e-4]))
+    calm = _worst_estimate(regular, L1Settings())
+    assert calm < 1.0
+    assert _worst_estimate(burst, L1Settings()) < 1.2 * calm
+    cap = L1Settings().max_accel_m_s2
+    assert _worst_estimate(burst, L1Settings(min_period_s=0.0)) > 0.9 * cap

@@ -85,20 +85,35 @@ class StepClock:
         return next(self.ticks) * self.step_s
 
 
-def test_a_solve_over_its_deadline_returns_the_previous_plan():
+def test_a_solve_over_its_deadline_returns_its_own_plan():
     ctrl = make(clock=StepClock(0.004))  # every solve appears to take 4 ms
     ref = reference_to(ctrl, np.r_[0.5, 0.0, 1.0])
     state, first = ctrl.step(ctrl.initial_state(), HOVER, [], 0.0, ref, deadline_ms=10.0)
     assert first.status == STATUS_OK
-    _, late = ctrl.step(state, HOVER, [], 0.0025, ref, deadline_ms=1.0)
+    moved = HOVER.copy()
+    moved[POS] += [0.0, 0.0, -0.05]  # a newer state than the first plan was built on
+    _, late = ctrl.step(state, moved, [], 0.0025, ref, deadline_ms=1.0)
     assert late.status == STATUS_LATE
-    np.testing.assert_allclose(late.u, first.plan.input_at(0.0025))
+    np.testing.assert_allclose(late.u, late.plan.input_at(0.0025 + late.solve_ms * 1e-3))
+    assert late.plan is not first.plan and late.plan.t_s == 0.0025
+    assert not np.allclose(late.u, first.plan.input_at(0.0025))
 
 
-def test_without_a_plan_a_late_solve_hovers():
+def test_without_a_plan_a_late_solve_flies_its_own_solution():
     ctrl = make(clock=StepClock(0.004))
     _, out = ctrl.step(
         ctrl.initial_state(), HOVER, [], 0.0, reference_to(ctrl, HOVER[POS]), deadline_ms=1.0
+    )
+    assert out.status == STATUS_LATE
+    np.testing.assert_allclose(out.u, out.plan.inputs[0])
+
+
+def test_a_failed_solve_without_a_plan_hovers():
+    ctrl = make()
+    bad = HOVER.copy()
+    bad[POS.start] = np.nan
+    _, out = ctrl.step(
+        ctrl.initial_state(), bad, [], 0.0, reference_to(ctrl, HOVER[POS]), deadline_ms=10.0
     )
     assert out.status == STATUS_HOVER
     np.testing.assert_allclose(out.u, [MASS * G, 0, 0, 0])
