@@ -10,6 +10,14 @@ from models.schema import bounded
 Variant = Literal["mpc", "dw_mpc", "knode_dw_mpc", "l1_mpc", "l1_dw_mpc", "l1_knode_dw_mpc"]
 VARIANTS: tuple[str, ...] = Variant.__args__
 
+NOMINAL_MOTOR_LAG_S = 0.05
+"""The ground's nominal motor time constant [s] (L1 predictor, KNODE-DW training): its own
+choice within the 0.03-0.14 s that published Crazyflie identifications report
+(docs/models.md, "Uncertainty"), never read from the plant, whose true value is drawn per
+trial (models.plant.uncertainty)."""
+NOMINAL_COMMAND_DELAY_S = 0.01
+"""The ground's nominal delay from a logged command to the motors [s]: radio + firmware."""
+
 
 @dataclass(frozen=True)
 class L1Settings:
@@ -21,8 +29,9 @@ class L1Settings:
     adaptation period T is the time between velocity
     measurements, and a gap longer than ``max_period_s`` restarts the predictor;
     ``thrust_lag_s`` is the time constant of the thrust response the predictor assumes (0: the
-    command itself, as eq. 4; default: the 0.05 s motor time constant of models/params plus
-    ~10 ms of radio and mocap delay), applied to the command within the thrust bounds.
+    command itself, as eq. 4; default: the ground's nominal motor lag
+    :data:`NOMINAL_MOTOR_LAG_S` plus :data:`NOMINAL_COMMAND_DELAY_S`; the plant's true lag is
+    not known to the ground), applied to the command within the thrust bounds.
 
     Anti-windup (``anti_windup = "freeze"``): the estimate is held while the previous command
     had an input at its bound or the vehicle is on the floor (ControllerSettings.floor_z_m).
@@ -34,7 +43,7 @@ class L1Settings:
     a_diag: tuple[float, ...] = bounded((-5.0, -5.0, -5.0), lt=0.0, length=3)
     cutoff_rad_s: float = bounded(4.0, gt=0.0, le=500.0)
     max_period_s: float = bounded(0.1, gt=0.0, le=1.0)
-    thrust_lag_s: float = bounded(0.06, ge=0.0, le=1.0)
+    thrust_lag_s: float = bounded(NOMINAL_MOTOR_LAG_S + NOMINAL_COMMAND_DELAY_S, ge=0.0, le=1.0)
     max_accel_m_s2: float = bounded(12.0, gt=0.0)
     anti_windup: Literal["freeze", "none"] = "freeze"
 

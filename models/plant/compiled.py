@@ -31,6 +31,7 @@ from models.plant.interactions import BodySym, CompiledInteraction, team_wrench_
 from models.plant.layout import GUST_CHANNELS, A, U, Z
 from models.plant.rigid_body import floor_contact_sym, step_sym
 from models.plant.settings import PlantSettings
+from models.plant.uncertainty import PlantDraw, nominal_draw
 from models.plant.vehicle import VehicleSpec
 from models.rotation import rotation_ca
 
@@ -81,30 +82,38 @@ def build_aero(
 
 
 def build_physics(
-    vehicles: Sequence[VehicleSpec], settings: PlantSettings, gravity: float, dt_ctrl: float
+    vehicles: Sequence[VehicleSpec],
+    settings: PlantSettings,
+    gravity: float,
+    dt_ctrl: float,
+    draw: PlantDraw | None = None,
 ) -> ca.Function:
-    """The physics function (module docstring) for these vehicles."""
+    """The physics function (module docstring) for these vehicles; ``draw`` their true
+    motor lags, thrust gains and drag (models.plant.uncertainty; None: the nominal ones)."""
     n = len(vehicles)
+    if draw is None:
+        params = [v.params for v in vehicles]
+        draw = nominal_draw(
+            params, settings.body_drag.linear_n_per_m_s, settings.motors.time_constant_s
+        )
     dt = 1.0 / settings.physics_rate_hz
     z = ca.SX.sym("Z", n * Z.width)
     u = ca.SX.sym("U", n * U.width)
     a = ca.SX.sym("A", n * A.width)
     tick = ca.SX.sym("tick")
     out = []
-    for i, spec in enumerate(vehicles):
+    for i, (spec, true) in enumerate(zip(vehicles, draw.vehicles, strict=True)):
         zc, uc, ac = _fields(z, Z, i), _fields(u, U, i), _fields(a, A, i)
         new = firmware_sym(zc, uc, tick, spec, settings.firmware, dt, dt_ctrl)
-        tau = settings.motors.time_constant_s
-        tau = spec.params.motor_time_constant_s if tau is None else tau
         x, motors = step_sym(
             zc["x"],
             zc["motor_n"],
-            new["motor_cmd"],
+            new["motor_cmd"] * ca.DM(true.thrust_gain),  # the firmware's map is nominal
             ac["force"] + uc["force"],
             ac["torque"] + uc["torque"],
             spec,
-            tau,
-            settings.body_drag.linear_n_per_m_s,
+            true.motor_time_constant_s,
+            true.body_drag,
             gravity,
             dt,
         )

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import subprocess
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 
 import numpy as np
 
@@ -46,6 +47,7 @@ from models.plant.layout import (
 )
 from models.plant.plant_state import PlantState, frozen, segments
 from models.plant.settings import PlantSettings
+from models.plant.uncertainty import draw
 from models.plant.vehicle import VehicleSpec
 from models.rotation import quat_from_yaw_np, rotation_np
 from models.state import POS, QUAT, VEL
@@ -82,7 +84,19 @@ class Plant:
         if len(set(names)) != len(names):
             raise ValueError(f"vehicle names must be unique, got {names}")
         self.settings = settings
-        self.vehicles = tuple(vehicles)
+        self.draw = draw(
+            settings.uncertainty,
+            settings.seed,
+            [v.params for v in vehicles],
+            settings.body_drag.linear_n_per_m_s,
+            settings.motors.time_constant_s,
+        )
+        # the world flies the drawn constants; ``nominal_vehicles`` are the ones given
+        self.nominal_vehicles = tuple(vehicles)
+        self.vehicles = tuple(
+            replace(v, params=d.apply(v.params))
+            for v, d in zip(vehicles, self.draw.vehicles, strict=True)
+        )
         self.names = tuple(names)
         self.index = {name: i for i, name in enumerate(names)}
         self.environment = environment or default_params.environment()
@@ -110,10 +124,12 @@ class Plant:
         turb = s.turbulence
         models: list[CompiledInteraction] = []
         if s.downwash.enabled:
+            nominal = default_params.downwash(s.downwash_set)
+            downwash = replace(nominal, drag=self.draw.downwash(nominal.drag))
             models.append(
                 TruthDownwash(
                     params,
-                    default_params.downwash(s.downwash_set),
+                    downwash,
                     env,
                     s.downwash.scale_with_thrust,
                     (turb.intensity, turb.lateral_intensity),
@@ -141,7 +157,7 @@ class Plant:
         self._rng = np.random.Generator(np.random.PCG64(0))
         self._tick, self._flagged, self._nearest = np.zeros(1), np.zeros(1), np.zeros(1)
         dt_ctrl = self.ctrl_every * self.dt
-        physics = build_physics(self.vehicles, s, self.environment.gravity_m_s2, dt_ctrl)
+        physics = build_physics(self.vehicles, s, self.environment.gravity_m_s2, dt_ctrl, self.draw)
         aero = build_aero(self.vehicles, self.compiled_models, s, self.aero_every * self.dt)
         self.aero_function, self.physics_function = aero, physics
         z_args = [self._z, self._u, self._a, self._tick]

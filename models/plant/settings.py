@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from models.plant.uncertainty import UncertaintySettings
 from models.schema import bounded
 
 
@@ -218,6 +219,8 @@ class PlantSettings:
     ``backend`` "vm" evaluates the compiled step in casadi's virtual machine, "jit" compiles
     it to C with the system compiler (cached by source hash; about 10x faster stepping, seconds
     at the first construction of a configuration), "auto" picks "jit" when a compiler exists.
+    ``uncertainty`` draws the true mass, motor lag, thrust gains, drag and downwash constants
+    from ``seed`` (models.plant.uncertainty); the controllers never see them.
     """
 
     seed: int = bounded(0, ge=0)
@@ -236,3 +239,4 @@ class PlantSettings:
     events: EventSettings = field(default_factory=EventSettings)
     mocap: MocapSettings = field(default_factory=MocapSettings)
     radio: RadioSettings = field(default_factory=RadioSettings)
+    uncertainty: UncertaintySettings = field(default_factory=UncertaintySettings)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from groundstation.control.settings import NOMINAL_COMMAND_DELAY_S, NOMINAL_MOTOR_LAG_S
 from models import params
 from models.downwash import flow_frame_np
 from models.flightlog import FlightLog, read_flight_log
@@ -171,12 +172,13 @@ class ActuatorModel:
         return t, held
 
 
-DEFAULT_COMMAND_LATENCY_S = 0.01  # radio + firmware, logged command to motor command
+DEFAULT_COMMAND_LATENCY_S = NOMINAL_COMMAND_DELAY_S  # logged command to motor command
 
 
 def default_actuator() -> ActuatorModel:
-    """10 ms from logging a command to the motors; the vehicle parameters' motor lag."""
-    return ActuatorModel(DEFAULT_COMMAND_LATENCY_S, params.crazyflie().motor_time_constant_s)
+    """The ground's nominal actuator (groundstation.control.settings): 10 ms from logging a
+    command to the motors, its nominal motor lag; never the plant's (unknown) constants."""
+    return ActuatorModel(DEFAULT_COMMAND_LATENCY_S, NOMINAL_MOTOR_LAG_S)
 
 
 def resample_flight(

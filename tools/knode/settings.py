@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from models import params
+from groundstation.control.settings import NOMINAL_MOTOR_LAG_S
 from models.schema import bounded, build, read_toml
 
 from .dataset import DEFAULT_COMMAND_LATENCY_S, ActuatorModel
@@ -31,8 +31,9 @@ class TrainSettings:
     first-order rate-loop lag of the 13-state model (torque branch only). Samples with the
     learning vehicle below ``min_altitude_m`` (world z) are dropped: ground effect and floor
     contact are not downwash. The applied input is the logged command ``command_latency_s``
-    later, its thrust through a first-order motor lag of ``motor_time_constant_s`` (None:
-    the vehicle parameters' value; 0: no lag), see ``tools.knode.dataset.ActuatorModel``.
+    later, its thrust through a first-order motor lag of ``motor_time_constant_s`` (None: the
+    ground's nominal lag, groundstation.control.settings; 0: no lag), see
+    ``tools.knode.dataset.ActuatorModel``.
     """
 
     arch: Literal["hardware", "simulation"] = "hardware"
@@ -56,7 +57,7 @@ class TrainSettings:
 def actuator_of(settings: TrainSettings) -> ActuatorModel:
     tau = settings.motor_time_constant_s
     if tau is None:
-        tau = params.crazyflie().motor_time_constant_s
+        tau = NOMINAL_MOTOR_LAG_S
     return ActuatorModel(settings.command_latency_s, tau)
 
 
