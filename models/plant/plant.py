@@ -28,13 +28,7 @@ from models.plant.events import PlantEvent, collision_events, state_change_event
 from models.plant.firmware import COUNTS_FULL_SCALE, hover_ratio
 from models.plant.firmware_packets import FirmwarePackets, Packet, boot_firmware_row
 from models.plant.firmware_toc import rate_mode_params
-from models.plant.interactions import (
-    BelowInteraction,
-    CompiledInteraction,
-    GroundEffect,
-    InteractionModel,
-    TruthDownwash,
-)
+from models.plant.interactions import CompiledInteraction, InteractionModel
 from models.plant.layout import (
     GUST_CHANNELS,
     MODE_LEVEL,
@@ -47,6 +41,7 @@ from models.plant.layout import (
 )
 from models.plant.plant_state import PlantState, frozen, segments
 from models.plant.settings import PlantSettings
+from models.plant.truth import truth_interactions
 from models.plant.uncertainty import draw
 from models.plant.vehicle import VehicleSpec
 from models.rotation import quat_from_yaw_np, rotation_np
@@ -118,29 +113,8 @@ class Plant:
         self._bind()
 
     def default_interactions(self) -> list[CompiledInteraction]:
-        """The built-in truth models that the settings enable."""
-        s, env = self.settings, self.environment
-        params = [v.params for v in self.vehicles]
-        turb = s.turbulence
-        models: list[CompiledInteraction] = []
-        if s.downwash.enabled:
-            nominal = default_params.downwash(s.downwash_set)
-            downwash = replace(nominal, drag=self.draw.downwash(nominal.drag))
-            models.append(
-                TruthDownwash(
-                    params,
-                    downwash,
-                    env,
-                    s.downwash.scale_with_thrust,
-                    (turb.intensity, turb.lateral_intensity),
-                )
-            )
-        if s.below.enabled:
-            gust = (s.below.turbulence_intensity, s.below.lateral_turbulence_intensity)
-            models.append(BelowInteraction(params, s.below, env, gust))
-        if s.ground_effect.enabled:
-            models.append(GroundEffect(params, s.ground_effect, s.floor.height_m))
-        return models
+        """The built-in truth models that the settings enable (models.plant.truth)."""
+        return truth_interactions(self.settings, self.vehicles, self.environment, self.draw)
 
     def _bind(self) -> None:
         n, s = len(self.vehicles), self.settings

@@ -118,10 +118,56 @@ class DownwashSettings:
     theory), so that a vehicle with its motors off blows nothing; at and above hover it is the
     published model (the cap keeps a stack's momentum from being counted twice: a centre
     vehicle thrusting more than its weight re-accelerates the top vehicle's jet).
+    ``model`` names the family: "dw" (the DW model, the controllers' own family, with the
+    ``downwash_set`` constants) or "delayed_wake" (a Gaussian round jet with a transport
+    delay, ``[plant.wake]``, models.plant.wake).
     """
 
     enabled: bool = True
     scale_with_thrust: bool = True
+    model: Literal["dw", "delayed_wake"] = bounded("dw", doc="truth family (models.plant.wake)")
+
+
+@dataclass(frozen=True)
+class WakeSettings:
+    """Constants of the delayed Gaussian wake (models.plant.wake; lengths m, speeds m/s)."""
+
+    decay_constant: float = bounded(5.8, gt=0.0, doc="B of the round jet's centreline decay")
+    source_diameter_m: float = bounded(0.092, gt=0.0, doc="equal-area disc of the 4 rotors")
+    spreading_rate: float = bounded(0.094, gt=0.0, doc="S: dr_half / dz")
+    drag_coefficient: float = bounded(1.17, ge=0.0)
+    transport_delay: bool = True
+    max_delay_s: float = bounded(0.5, ge=0.0, le=5.0)
+    axial_blend_m: float = bounded(0.02, gt=0.0)
+    range_m: float = bounded(1.0, gt=0.0)
+    range_blend_m: float = bounded(0.1, gt=0.0)
+
+
+@dataclass(frozen=True)
+class DescentInflowSettings:
+    """Thrust lost by rotors descending into their own wake (models.plant.rotor_aero).
+
+    loss = ``max_loss`` exp(-((mu - ``peak_ratio``) / ``width_ratio``)^2) of the collective
+    thrust, mu = descent speed along the body z axis over the induced velocity
+    v_i = sqrt(T / (2 rho A_rotors)).
+    """
+
+    enabled: bool = False
+    max_loss: float = bounded(0.25, ge=0.0, le=0.9)
+    peak_ratio: float = bounded(0.8, gt=0.0, le=3.0)
+    width_ratio: float = bounded(0.35, gt=0.0, le=3.0)
+
+
+@dataclass(frozen=True)
+class RotorDragSettings:
+    """Rotor (blade-flapping and induced) drag that grows with rotor speed (rotor_aero).
+
+    F = -sqrt(T / (m g)) R diag(``at_hover_n_per_m_s``) R^T v: proportional to the summed rotor
+    speed, which goes as sqrt(thrust). With it on, ``body_drag`` is the airframe's alone.
+    """
+
+    enabled: bool = False
+    at_hover_n_per_m_s: tuple[float, ...] = bounded((0.0070, 0.0070, 0.0078), ge=0.0, length=3)
 
 
 @dataclass(frozen=True)
@@ -232,6 +278,9 @@ class PlantSettings:
     motors: MotorSettings = field(default_factory=MotorSettings)
     body_drag: BodyDragSettings = field(default_factory=BodyDragSettings)
     downwash: DownwashSettings = field(default_factory=DownwashSettings)
+    wake: WakeSettings = field(default_factory=WakeSettings)
+    descent_inflow: DescentInflowSettings = field(default_factory=DescentInflowSettings)
+    rotor_drag: RotorDragSettings = field(default_factory=RotorDragSettings)
     turbulence: TurbulenceSettings = field(default_factory=TurbulenceSettings)
     below: BelowInteractionSettings = field(default_factory=BelowInteractionSettings)
     ground_effect: GroundEffectSettings = field(default_factory=GroundEffectSettings)

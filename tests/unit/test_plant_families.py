@@ -1,0 +1,161 @@
+"""Plant families beyond the DW truth: delayed Gaussian wake, descent thrust loss, rotor drag.
+
+Each casadi form (fused into the compiled step) against its separately written numpy form,
+and what each must do physically."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from models import params
+from models.plant.plant import Plant
+from models.plant.rotor_aero import (
+    DescentInflow,
+    RotorDrag,
+    descent_loss_np,
+    rotor_drag_np,
+)
+from models.plant.settings import (
+    BelowInteractionSettings,
+    DescentInflowSettings,
+    DownwashSettings,
+    GroundEffectSettings,
+    PlantSettings,
+    RotorDragSettings,
+    TurbulenceSettings,
+    WakeSettings,
+)
+from models.plant.vehicle import VehicleSpec
+from models.plant.wake import DelayedWake, wake_constants, wake_force_np
+from models.rotation import rotation_np
+
+VP = params.crazyflie()
+ENV = params.environment()
+U_H = params.downwash("truth").jet.hover_induced_velocity_m_s
+G = ENV.gravity_m_s2
+HOVER = VP.mass_kg * G
+
+
+def _random_team(rng, n=3):
+    pos = rng.uniform(-0.15, 0.15, (n, 3)) + np.c_[np.zeros(n), np.zeros(n), -0.25 * np.arange(n)]
+    vel = rng.uniform(-0.8, 0.8, (n, 3))
+    rotvec = rng.uniform(-0.3, 0.3, (n, 3))
+    quats = []
+    for rv in rotvec:
+        angle = np.linalg.norm(rv)
+        axis = rv / angle
+        quats.append(np.r_[axis * np.sin(angle / 2), np.cos(angle / 2)])
+    rot = rotation_np(np.array(quats))
+    thrust = rng.uniform(0.5, 1.6, n) * HOVER
+    return pos, vel, rot, thrust
+
+
+@pytest.mark.parametrize("delay", [True, False])
+def test_wake_casadi_matches_numpy(delay):
+    s = WakeSettings(transport_delay=delay)
+    model = DelayedWake([VP] * 3, s, ENV, U_H)
+    c = wake_constants(VP, ENV, U_H)
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        pos, vel, rot, thrust = _random_team(rng)
+        force, torque = model.wrench(pos, vel, rot, thrust, 0.0)
+        expected = np.zeros((3, 3))
+        for i in range(3):
+            for j in range(3):
+                if i != j:
+                    expected[i] += wake_force_np(
+                        pos[i], vel[i], pos[j], vel[j], rot[j], thrust[j], VP.mass_kg, s, c
+                    )
+        np.testing.assert_allclose(force, expected, rtol=1e-9, atol=1e-12)
+        assert np.all(torque == 0.0)
+
+
+def test_wake_pushes_down_below_only_and_follows_where_the_source_was():
+    s, c = WakeSettings(), wake_constants(VP, ENV, U_H)
+    level, still = np.eye(3), np.zeros(3)
+    below = wake_force_np([0, 0, -0.3], still, [0, 0, 0], still, level, HOVER, VP.mass_kg, s, c)
+    above = wake_force_np([0, 0, 0.3], still, [0, 0, 0], still, level, HOVER, VP.mass_kg, s, c)
+    assert below[2] < -0.05 * HOVER and np.allclose(below[:2], 0.0) and np.all(above == 0.0)
+    moving = np.array([0.4, 0.0, 0.0])  # the source flies +x: its wake trails behind it
+    xs = np.linspace(-0.1, 0.05, 61)
+    fz = [
+        wake_force_np([x, 0, -0.3], moving, [0, 0, 0], moving, level, HOVER, VP.mass_kg, s, c)[2]
+        for x in xs
+    ]
+    z, length = 0.3, s.decay_constant * s.source_diameter_m
+    lag = 0.4 * (0.5 * z * z + length * z) / (U_H * length)
+    assert abs(xs[int(np.argmin(fz))] - -lag) < 0.004  # strongest where the source was
+    off = wake_force_np([0, 0, -0.3], still, [0, 0, 0], still, level, 0.0, VP.mass_kg, s, c)
+    assert np.allclose(off, 0.0, atol=1e-6)  # motors off: no jet
+
+
+def test_descent_loss_casadi_matches_numpy_and_peaks_in_the_vortex_ring_region():
+    s = DescentInflowSettings(enabled=True)
+    model = DescentInflow([VP] * 3, s, ENV)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        pos, vel, rot, thrust = _random_team(rng)
+        vel = vel * 8.0  # up to the induced velocity
+        force, _ = model.wrench(pos, vel, rot, thrust, 0.0)
+        expected = [descent_loss_np(vel[i], rot[i], thrust[i], VP, s, 1.225) for i in range(3)]
+        np.testing.assert_allclose(force, expected, rtol=1e-9, atol=1e-12)
+    induced = np.sqrt(HOVER / (2 * 1.225 * 4 * np.pi * VP.rotor_radius_m**2))
+    loss = [
+        -descent_loss_np([0, 0, -mu * induced], np.eye(3), HOVER, VP, s, 1.225)[2] / HOVER
+        for mu in (0.0, 0.8, 2.5)
+    ]
+    assert loss[0] < 0.01 and abs(loss[1] - s.max_loss) < 1e-9 and loss[2] < 0.01
+
+
+def test_rotor_drag_casadi_matches_numpy_opposes_motion_and_grows_with_thrust():
+    s = RotorDragSettings(enabled=True)
+    model = RotorDrag([VP] * 3, s, G)
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        pos, vel, rot, thrust = _random_team(rng)
+        force, _ = model.wrench(pos, vel, rot, thrust, 0.0)
+        expected = [rotor_drag_np(vel[i], rot[i], thrust[i], VP, s, G) for i in range(3)]
+        np.testing.assert_allclose(force, expected, rtol=1e-9, atol=1e-12)
+    v = np.array([0.4, 0.0, 0.0])
+    hover = rotor_drag_np(v, np.eye(3), HOVER, VP, s, G)
+    hard = rotor_drag_np(v, np.eye(3), 1.6 * HOVER, VP, s, G)
+    assert hover[0] == pytest.approx(-0.4 * s.at_hover_n_per_m_s[0])
+    assert hard[0] / hover[0] == pytest.approx(np.sqrt(1.6))
+
+
+def test_the_plant_selects_the_family_by_name_and_flies_it():
+    settings = PlantSettings(
+        backend="vm",
+        downwash=DownwashSettings(model="delayed_wake"),
+        turbulence=TurbulenceSettings(enabled=False),
+        descent_inflow=DescentInflowSettings(enabled=True),
+        rotor_drag=RotorDragSettings(enabled=True),
+    )
+    specs = [VehicleSpec("top", VP, None, (0, 0, 1.3)), VehicleSpec("low", VP, None, (0, 0, 1.0))]
+    plant = Plant(settings, specs)
+    kinds = {type(m) for m in plant.default_interactions()}
+    assert {DelayedWake, DescentInflow, RotorDrag} <= kinds
+    only_wake = dataclasses.replace(
+        settings,
+        below=BelowInteractionSettings(enabled=False),
+        ground_effect=GroundEffectSettings(enabled=False),
+        descent_inflow=DescentInflowSettings(),
+        rotor_drag=RotorDragSettings(),
+    )
+    plant = Plant(only_wake, specs)
+    state = plant.initial_state(airborne=True)
+    state, _ = plant.step(state, {}, 0.001)  # one aero evaluation at t = 0
+    force, _ = plant.interaction_wrench(state)
+    x = plant.true_states(state)
+    c = wake_constants(VP, ENV, U_H)
+    thrust0 = HOVER  # airborne start: hover thrust at the aero tick
+    expected = wake_force_np(
+        [0, 0, 1.0], np.zeros(3), [0, 0, 1.3], np.zeros(3), np.eye(3), thrust0, VP.mass_kg,
+        settings.wake, c,
+    )  # fmt: skip
+    assert force[1, 2] == pytest.approx(expected[2], rel=1e-3)
+    assert force[1, 2] < -0.05 * HOVER and force[0, 2] == 0.0
+    assert np.all(np.isfinite(x))
+    dw = Plant(dataclasses.replace(settings, downwash=DownwashSettings()), specs)
+    assert DelayedWake not in {type(m) for m in dw.default_interactions()}
