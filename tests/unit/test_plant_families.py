@@ -51,6 +51,18 @@ def _random_team(rng, n=3):
     return pos, vel, rot, thrust
 
 
+def _single_parity(model, one_np, seed: int, speed: float) -> None:
+    """The casadi form of a one-vehicle model against its numpy form on random teams."""
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        pos, vel, rot, thrust = _random_team(rng)
+        vel = vel * speed
+        force, torque = model.wrench(pos, vel, rot, thrust, 0.0)
+        expected = [one_np(vel[i], rot[i], thrust[i]) for i in range(len(pos))]
+        np.testing.assert_allclose(force, expected, rtol=1e-9, atol=1e-12)
+        assert np.all(torque == 0.0)
+
+
 @pytest.mark.parametrize("delay", [True, False])
 def test_wake_casadi_matches_numpy(delay):
     s = WakeSettings(transport_delay=delay)
@@ -92,14 +104,8 @@ def test_wake_pushes_down_below_only_and_follows_where_the_source_was():
 
 def test_descent_loss_casadi_matches_numpy_and_peaks_in_the_vortex_ring_region():
     s = DescentInflowSettings(enabled=True)
-    model = DescentInflow([VP] * 3, s, ENV)
-    rng = np.random.default_rng(5)
-    for _ in range(20):
-        pos, vel, rot, thrust = _random_team(rng)
-        vel = vel * 8.0  # up to the induced velocity
-        force, _ = model.wrench(pos, vel, rot, thrust, 0.0)
-        expected = [descent_loss_np(vel[i], rot[i], thrust[i], VP, s, 1.225) for i in range(3)]
-        np.testing.assert_allclose(force, expected, rtol=1e-9, atol=1e-12)
+    one = lambda v, rot, thrust: descent_loss_np(v, rot, thrust, VP, s, 1.225)  # noqa: E731
+    _single_parity(DescentInflow([VP] * 3, s, ENV), one, seed=5, speed=8.0)  # up to v_i
     induced = np.sqrt(HOVER / (2 * 1.225 * 4 * np.pi * VP.rotor_radius_m**2))
     loss = [
         -descent_loss_np([0, 0, -mu * induced], np.eye(3), HOVER, VP, s, 1.225)[2] / HOVER
@@ -110,13 +116,8 @@ def test_descent_loss_casadi_matches_numpy_and_peaks_in_the_vortex_ring_region()
 
 def test_rotor_drag_casadi_matches_numpy_opposes_motion_and_grows_with_thrust():
     s = RotorDragSettings(enabled=True)
-    model = RotorDrag([VP] * 3, s, G)
-    rng = np.random.default_rng(6)
-    for _ in range(20):
-        pos, vel, rot, thrust = _random_team(rng)
-        force, _ = model.wrench(pos, vel, rot, thrust, 0.0)
-        expected = [rotor_drag_np(vel[i], rot[i], thrust[i], VP, s, G) for i in range(3)]
-        np.testing.assert_allclose(force, expected, rtol=1e-9, atol=1e-12)
+    one = lambda v, rot, thrust: rotor_drag_np(v, rot, thrust, VP, s, G)  # noqa: E731
+    _single_parity(RotorDrag([VP] * 3, s, G), one, seed=6, speed=1.0)
     v = np.array([0.4, 0.0, 0.0])
     hover = rotor_drag_np(v, np.eye(3), HOVER, VP, s, G)
     hard = rotor_drag_np(v, np.eye(3), 1.6 * HOVER, VP, s, G)
