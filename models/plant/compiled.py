@@ -26,6 +26,7 @@ import casadi as ca
 import numpy as np
 
 from models import ccache
+from models.plant.battery_sag import sagged_rotors_sym
 from models.plant.firmware import firmware_sym
 from models.plant.interactions import BodySym, CompiledInteraction, team_wrench_sym
 from models.plant.layout import GUST_CHANNELS, A, U, Z
@@ -105,10 +106,19 @@ def build_physics(
     for i, (spec, true) in enumerate(zip(vehicles, draw.vehicles, strict=True)):
         zc, uc, ac = _fields(z, Z, i), _fields(u, U, i), _fields(a, A, i)
         new = firmware_sym(zc, uc, tick, spec, settings.firmware, dt, dt_ctrl)
+        target = new["motor_cmd"] * ca.DM(true.thrust_gain)  # the firmware's map is nominal
+        soc = zc["soc"]
+        if settings.battery_sag.enabled:
+            fw = settings.firmware
+            full = fw.thrust_max_per_motor_n * ca.DM(true.thrust_gain)
+            target, soc = sagged_rotors_sym(
+                zc["soc"], ca.sum1(zc["motor_n"]), target, full, fw.battery_compensated,
+                settings.battery_sag, dt,
+            )  # fmt: skip
         x, motors = step_sym(
             zc["x"],
             zc["motor_n"],
-            new["motor_cmd"] * ca.DM(true.thrust_gain),  # the firmware's map is nominal
+            target,
             ac["force"] + uc["force"],
             ac["torque"] + uc["torque"],
             spec,
@@ -125,7 +135,7 @@ def build_physics(
             + (contact > zc["contact"])
             + (new["crashed"] > zc["crashed"])
         )
-        new.update(x=x, motor_n=motors, contact=contact, impact=impact)
+        new.update(x=x, motor_n=motors, contact=contact, impact=impact, soc=soc)
         new["event"] = ca.fmin(changed, 1.0)
         out.append(_assemble(new, Z))
     events = ca.sum1(ca.vertcat(*[o[Z.index("event")] for o in out]))

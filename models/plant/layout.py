@@ -59,6 +59,7 @@ Z = Layout(
     ("angle_mode", 2),  # roll, pitch: 1 while flightmode.stabModeRoll/Pitch = ANGLE (boot)
     ("estop", 1),  # 1 after an emergency stop: supervisor locked, reboot required
     ("es_wd", 1),  # time since the last emergency-stop watchdog notification [s]; < 0: never
+    ("soc", 1),  # battery state of charge, 0..1 (models.plant.battery_sag; 1 when not modelled)
 )
 
 U = Layout(

@@ -177,6 +177,8 @@ class Plant:
             z[i, Z["x"]][QUAT] = quat_from_yaw_np(v.initial_yaw_rad)
             z[i, Z.index("yaw_des")] = v.initial_yaw_rad
             boot_firmware_row(z[i], params)
+            sag = self.settings.battery_sag
+            z[i, Z.index("soc")] = sag.initial_soc if sag.enabled else 1.0
             if airborne:
                 hover = v.params.mass_kg * gravity / 4.0
                 z[i, Z["motor_n"]] = hover

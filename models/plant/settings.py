@@ -171,6 +171,23 @@ class RotorDragSettings:
 
 
 @dataclass(frozen=True)
+class BatterySagSettings:
+    """The rotors' thrust as the battery sags over a flight (models.plant.battery_sag).
+
+    The cell (models.plant.battery, its Crazyflie 2.1 defaults) starts at ``initial_soc`` and
+    is drained by the rotors' power. With the build's battery compensation a motor reaches
+    THRUST_MAX only while the loaded terminal voltage V is at least ``full_thrust_voltage_v``
+    (above: capped at THRUST_MAX (V / full)^2); without it, thrust is the PWM curve's times
+    (V / ``reference_voltage_v``)^2.
+    """
+
+    enabled: bool = False
+    initial_soc: float = bounded(0.8, ge=0.0, le=1.0)
+    full_thrust_voltage_v: float = bounded(3.6, gt=0.0, le=5.0)
+    reference_voltage_v: float = bounded(3.9, gt=0.0, le=5.0)
+
+
+@dataclass(frozen=True)
 class TurbulenceSettings:
     """Ornstein-Uhlenbeck fluctuation of every pair's interaction force (seeded).
 
@@ -281,6 +298,7 @@ class PlantSettings:
     wake: WakeSettings = field(default_factory=WakeSettings)
     descent_inflow: DescentInflowSettings = field(default_factory=DescentInflowSettings)
     rotor_drag: RotorDragSettings = field(default_factory=RotorDragSettings)
+    battery_sag: BatterySagSettings = field(default_factory=BatterySagSettings)
     turbulence: TurbulenceSettings = field(default_factory=TurbulenceSettings)
     below: BelowInteractionSettings = field(default_factory=BelowInteractionSettings)
     ground_effect: GroundEffectSettings = field(default_factory=GroundEffectSettings)

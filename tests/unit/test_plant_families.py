@@ -5,10 +5,15 @@ and what each must do physically."""
 
 import dataclasses
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from models import params
+from models.plant import battery
+from models.plant.battery import BatteryParams
+from models.plant.battery_sag import terminal_sym
+from models.plant.layout import Z
 from models.plant.plant import Plant
 from models.plant.rotor_aero import (
     DescentInflow,
@@ -17,6 +22,7 @@ from models.plant.rotor_aero import (
     rotor_drag_np,
 )
 from models.plant.settings import (
+    BatterySagSettings,
     BelowInteractionSettings,
     DescentInflowSettings,
     DownwashSettings,
@@ -160,3 +166,44 @@ def test_the_plant_selects_the_family_by_name_and_flies_it():
     assert np.all(np.isfinite(x))
     dw = Plant(dataclasses.replace(settings, downwash=DownwashSettings()), specs)
     assert DelayedWake not in {type(m) for m in dw.default_interactions()}
+
+
+def test_battery_sag_casadi_matches_the_battery_model():
+    cell = BatteryParams()
+    soc, thrust = ca.SX.sym("soc"), ca.SX.sym("t")
+    v, i = terminal_sym(soc, thrust, cell)
+    f = ca.Function("terminal", [soc, thrust], [v, i])
+    for s in (0.05, 0.33, 0.8, 1.0):
+        for t in (0.0, 0.33, 0.53, 0.66):
+            got = [float(x) for x in f(s, t)]
+            want = battery.reading(battery.BatteryState(s), t, cell)
+            assert got == pytest.approx([want.terminal_v, want.current_a], rel=1e-12)
+
+
+def _hover_soc_and_thrust(sag: BatterySagSettings, mass_kg: float, seconds: float):
+    settings = PlantSettings(
+        backend="vm", turbulence=TurbulenceSettings(enabled=False), battery_sag=sag
+    )
+    vp = dataclasses.replace(VP, mass_kg=mass_kg)
+    plant = Plant(settings, [VehicleSpec("cf1", vp, None, (0, 0, 1.0))])
+    state = plant.initial_state(airborne=True)
+    state, _ = plant.step(state, {}, seconds)
+    soc = float(state.z[0, Z.index("soc")])
+    return soc, float(plant.rotor_thrusts(state).sum()), float(plant.true_states(state)[0, 5])
+
+
+def test_battery_sag_drains_the_cell_and_caps_the_rotors():
+    sag = BatterySagSettings(enabled=True, initial_soc=0.5)
+    soc, thrust, _ = _hover_soc_and_thrust(sag, VP.mass_kg, 0.4)
+    load = battery.reading(battery.BatteryState(0.5), HOVER)
+    drained = load.current_a * 0.4 / 3600.0 / BatteryParams().capacity_ah
+    assert 0.5 - soc == pytest.approx(drained, rel=0.05)
+    assert thrust == pytest.approx(HOVER, rel=1e-3)  # hover: the cap does not bind
+    off_soc, _, _ = _hover_soc_and_thrust(BatterySagSettings(), VP.mass_kg, 0.4)
+    assert off_soc == 1.0
+    # a heavy vehicle near full thrust on a low cell: the sagged voltage caps the rotors
+    heavy = 0.6 / G
+    low = BatterySagSettings(enabled=True, initial_soc=0.05)
+    _, capped, vz = _hover_soc_and_thrust(low, heavy, 0.3)
+    v = battery.reading(battery.BatteryState(0.05), 0.6).terminal_v
+    assert v < low.full_thrust_voltage_v and capped < 0.6 * 0.98 and vz < 0.0
