@@ -18,7 +18,6 @@ takes seconds, later ones load it), and calls that.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -30,6 +29,13 @@ from models.plant.battery_sag import sagged_rotors_sym
 from models.plant.firmware import firmware_sym
 from models.plant.interactions import BodySym, CompiledInteraction, team_wrench_sym
 from models.plant.layout import GUST_CHANNELS, A, U, Z
+from models.plant.onboard_noise import (
+    ambient_force,
+    ambient_index,
+    gust_decay,
+    gyro_error_sym,
+    noise_size,
+)
 from models.plant.rigid_body import floor_contact_sym, step_sym
 from models.plant.settings import PlantSettings
 from models.plant.uncertainty import PlantDraw, nominal_draw
@@ -53,12 +59,13 @@ def build_aero(
     models: Sequence[CompiledInteraction],
     settings: PlantSettings,
     dt_aero: float,
+    gravity: float = 9.81,
 ) -> ca.Function:
     """The aero function (module docstring) for these vehicles and compiled models."""
     n = len(vehicles)
     z = ca.SX.sym("Z", n * Z.width)
     g = ca.SX.sym("G", n * n * GUST_CHANNELS)
-    noise = ca.SX.sym("n", n * n * GUST_CHANNELS)
+    noise = ca.SX.sym("n", noise_size(settings, n))
     cols = [_fields(z, Z, i) for i in range(n)]
     bodies = [
         BodySym(
@@ -75,9 +82,19 @@ def build_aero(
             if j != i:
                 dp = bodies[i].p - bodies[j].p
                 nearest = ca.fmin(nearest, ca.sqrt(ca.dot(dp, dp)))
-        out.append(_assemble({"force": force, "torque": torque, "nearest": nearest}, A))
-    phi = math.exp(-dt_aero / settings.turbulence.correlation_time_s)
-    g_next = phi * g + math.sqrt(1.0 - phi * phi) * noise if turbulence else g
+        if settings.ambient.enabled:
+            force = force + ambient_force(g[ambient_index(i, n)], settings.ambient)
+        gyro = ca.SX.zeros(3)
+        if settings.imu.enabled:
+            k = n * n * GUST_CHANNELS + 3 * i
+            weight = vehicles[i].params.mass_kg * gravity
+            gyro = gyro_error_sym(noise[k : k + 3], bodies[i].thrust, weight, settings.imu)
+        values = {"force": force, "torque": torque, "nearest": nearest, "gyro": gyro}
+        out.append(_assemble(values, A))
+    phi = ca.DM(gust_decay(settings, n, dt_aero))
+    gust_noise = noise[: n * n * GUST_CHANNELS]
+    advance = turbulence or settings.ambient.enabled
+    g_next = phi * g + ca.sqrt(1.0 - phi * phi) * gust_noise if advance else g
     nearest = ca.mmin(ca.vertcat(*[o[A.index("nearest")] for o in out]))
     return ca.Function("plant_aero", [z, g, noise], [ca.vertcat(*out), g_next, nearest])
 
@@ -105,7 +122,7 @@ def build_physics(
     out = []
     for i, (spec, true) in enumerate(zip(vehicles, draw.vehicles, strict=True)):
         zc, uc, ac = _fields(z, Z, i), _fields(u, U, i), _fields(a, A, i)
-        new = firmware_sym(zc, uc, tick, spec, settings.firmware, dt, dt_ctrl)
+        new = firmware_sym(zc, uc, tick, spec, settings.firmware, dt, dt_ctrl, ac["gyro"])
         target = new["motor_cmd"] * ca.DM(true.thrust_gain)  # the firmware's map is nominal
         soc = zc["soc"]
         if settings.battery_sag.enabled:

@@ -174,12 +174,20 @@ def mixer_sym(ratio, torque_nm: ca.SX, spec: VehicleSpec, fw: FirmwareSettings) 
 
 
 def firmware_sym(
-    z: dict, u: dict, tick: ca.SX, spec: VehicleSpec, fw: FirmwareSettings, dt, dt_ctrl
+    z: dict,
+    u: dict,
+    tick: ca.SX,
+    spec: VehicleSpec,
+    fw: FirmwareSettings,
+    dt,
+    dt_ctrl,
+    gyro_error: ca.SX | None = None,
 ) -> dict:
     """One physics step of the firmware -> dict of the updated firmware fields of Z.
 
     ``z`` and ``u`` map layout field names to casadi columns of one vehicle; the controller
-    part runs where ``tick`` is 1.
+    part runs where ``tick`` is 1. ``gyro_error`` [rad/s, body] is what the gyro adds to the
+    true body rate the rate loop tracks (models.plant.onboard_noise).
     """
     rc = fw.rate_controller
     fresh = u["fresh"]
@@ -191,6 +199,8 @@ def firmware_sym(
     estop = ca.fmax(z["estop"], es_wd > fw.emergency_stop_watchdog_s)
 
     q, w = z["x"][6:10], z["x"][10:13]
+    if gyro_error is not None:
+        w = w + gyro_error
     roll, pitch, yaw = euler_sym(q)
     cos_tilt = 1 - 2 * (q[0] * q[0] + q[1] * q[1])
     tilt_t = ca.if_else(

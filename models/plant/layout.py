@@ -75,8 +75,10 @@ A = Layout(
     ("force", 3),  # compiled interaction force [N], world
     ("torque", 3),  # compiled interaction torque [N m], world
     ("nearest", 1),  # distance to the nearest other vehicle's centre [m]
+    ("gyro", 3),  # gyro measurement error the rate loop sees [rad/s], body (onboard_noise)
 )
 
-GUST_CHANNELS = 3  # per ordered pair: axial factor, lateral x, lateral y (unit variance)
+GUST_CHANNELS = 3  # per ordered pair: axial factor, lateral x, lateral y (unit variance);
+# the pair (i, i) carries vehicle i's ambient air (x, y, z), models.plant.onboard_noise
 
 MODE_OFF, MODE_RATE, MODE_LEVEL, MODE_LOCKED = 0.0, 1.0, 2.0, 3.0

@@ -39,6 +39,7 @@ from models.plant.layout import (
     U,
     Z,
 )
+from models.plant.onboard_noise import draws_noise, noise_size
 from models.plant.plant_state import PlantState, frozen, segments
 from models.plant.settings import PlantSettings
 from models.plant.truth import truth_interactions
@@ -127,12 +128,15 @@ class Plant:
         self._last: PlantState | None = None  # the state whose content _work holds
         self._z_next = np.zeros((n, Z.width))
         self._g_next = np.zeros(n * n * GUST_CHANNELS)
-        self._noise = np.zeros(n * n * GUST_CHANNELS)
+        self._noise = np.zeros(noise_size(s, n))
         self._rng = np.random.Generator(np.random.PCG64(0))
         self._tick, self._flagged, self._nearest = np.zeros(1), np.zeros(1), np.zeros(1)
         dt_ctrl = self.ctrl_every * self.dt
         physics = build_physics(self.vehicles, s, self.environment.gravity_m_s2, dt_ctrl, self.draw)
-        aero = build_aero(self.vehicles, self.compiled_models, s, self.aero_every * self.dt)
+        gravity = self.environment.gravity_m_s2
+        aero = build_aero(
+            self.vehicles, self.compiled_models, s, self.aero_every * self.dt, gravity
+        )
         self.aero_function, self.physics_function = aero, physics
         z_args = [self._z, self._u, self._a, self._tick]
         g_args = [self._z, self._g, self._noise]
@@ -284,7 +288,7 @@ class Plant:
                 events += self._firmware.apply(name, packet, self._z[i], self._u[i], t_s)
 
     def _aero_tick(self, rng, t_s: float, collisions, events: list):
-        if self.settings.turbulence.enabled:
+        if draws_noise(self.settings):
             self._noise[:] = rng.standard_normal(self._noise.size)
             self._drew = True
         self._aero.call()

@@ -188,6 +188,29 @@ class BatterySagSettings:
 
 
 @dataclass(frozen=True)
+class ImuSettings:
+    """Onboard gyro noise and motor vibration in the rate loop's measurement (onboard_noise).
+
+    The rate PID sees w + e, e white at the aero rate with standard deviation
+    sqrt(gyro_noise^2 + (vibration_at_hover (T / m g))^2) per axis [rad/s].
+    """
+
+    enabled: bool = False
+    gyro_noise_rad_s: float = bounded(0.004, ge=0.0, le=1.0)
+    vibration_at_hover_rad_s: float = bounded(0.05, ge=0.0, le=2.0)
+
+
+@dataclass(frozen=True)
+class AmbientSettings:
+    """Room air: a force on each vehicle alone, per world axis an Ornstein-Uhlenbeck process
+    of standard deviation ``force_n`` and correlation time ``correlation_time_s``."""
+
+    enabled: bool = False
+    force_n: float = bounded(0.002, ge=0.0, le=1.0)
+    correlation_time_s: float = bounded(1.0, gt=0.0, le=100.0)
+
+
+@dataclass(frozen=True)
 class TurbulenceSettings:
     """Ornstein-Uhlenbeck fluctuation of every pair's interaction force (seeded).
 
@@ -299,6 +322,8 @@ class PlantSettings:
     descent_inflow: DescentInflowSettings = field(default_factory=DescentInflowSettings)
     rotor_drag: RotorDragSettings = field(default_factory=RotorDragSettings)
     battery_sag: BatterySagSettings = field(default_factory=BatterySagSettings)
+    imu: ImuSettings = field(default_factory=ImuSettings)
+    ambient: AmbientSettings = field(default_factory=AmbientSettings)
     turbulence: TurbulenceSettings = field(default_factory=TurbulenceSettings)
     below: BelowInteractionSettings = field(default_factory=BelowInteractionSettings)
     ground_effect: GroundEffectSettings = field(default_factory=GroundEffectSettings)

@@ -13,7 +13,8 @@ from models import params
 from models.plant import battery
 from models.plant.battery import BatteryParams
 from models.plant.battery_sag import terminal_sym
-from models.plant.layout import Z
+from models.plant.layout import A, Z
+from models.plant.onboard_noise import gyro_sigma_np
 from models.plant.plant import Plant
 from models.plant.rotor_aero import (
     DescentInflow,
@@ -22,11 +23,13 @@ from models.plant.rotor_aero import (
     rotor_drag_np,
 )
 from models.plant.settings import (
+    AmbientSettings,
     BatterySagSettings,
     BelowInteractionSettings,
     DescentInflowSettings,
     DownwashSettings,
     GroundEffectSettings,
+    ImuSettings,
     PlantSettings,
     RotorDragSettings,
     TurbulenceSettings,
@@ -207,3 +210,41 @@ def test_battery_sag_drains_the_cell_and_caps_the_rotors():
     _, capped, vz = _hover_soc_and_thrust(low, heavy, 0.3)
     v = battery.reading(battery.BatteryState(0.05), 0.6).terminal_v
     assert v < low.full_thrust_voltage_v and capped < 0.6 * 0.98 and vz < 0.0
+
+
+def _hover_samples(settings: PlantSettings, seconds: float):
+    """(aero rows per aero tick (k, 1, A.width), true states) of one vehicle hovering."""
+    plant = Plant(settings, [VehicleSpec("cf1", VP, None, (0, 0, 1.0))])
+    state = plant.initial_state(airborne=True)
+    rows, states = [], []
+    for _ in range(round(seconds * settings.aero_rate_hz)):
+        state, _ = plant.step(state, {}, state.t_s + 1.0 / settings.aero_rate_hz)
+        rows.append(np.array(state.aero))
+        states.append(plant.true_states(state)[0])
+    return np.array(rows), np.array(states)
+
+
+def test_gyro_noise_has_its_standard_deviation_and_reaches_the_rate_loop():
+    imu = ImuSettings(enabled=True)
+    quiet = TurbulenceSettings(enabled=False)
+    rows, states = _hover_samples(PlantSettings(backend="vm", turbulence=quiet, imu=imu), 1.0)
+    gyro = rows[:, 0, A["gyro"]]
+    expected = gyro_sigma_np(HOVER, HOVER, imu)  # thrust stays near hover
+    assert np.std(gyro) == pytest.approx(expected, rel=0.1)
+    assert abs(np.mean(gyro)) < 0.2 * expected
+    assert np.abs(states[:, 10:13]).max() > 1e-3  # the vehicle shakes with it
+    rows, states = _hover_samples(PlantSettings(backend="vm", turbulence=quiet), 0.2)
+    assert np.all(rows[:, 0, A["gyro"]] == 0.0) and np.abs(states[:, 10:13]).max() < 1e-6
+
+
+def test_ambient_air_is_an_ou_force_of_its_size_and_correlation_time():
+    ambient = AmbientSettings(enabled=True, force_n=0.003, correlation_time_s=0.02)
+    quiet = TurbulenceSettings(enabled=False)
+    settings = PlantSettings(
+        backend="vm", turbulence=quiet, ambient=ambient, ground_effect=GroundEffectSettings(False)
+    )
+    rows, _ = _hover_samples(settings, 2.0)
+    force = rows[50:, 0, A["force"]]  # past the start from zero
+    assert np.std(force) == pytest.approx(ambient.force_n, rel=0.15)
+    lag = np.mean([np.corrcoef(force[:-1, k], force[1:, k])[0, 1] for k in range(3)])
+    assert lag == pytest.approx(np.exp(-1.0 / (500.0 * ambient.correlation_time_s)), abs=0.05)
