@@ -130,21 +130,39 @@ def _clear(directory: Path, overwrite: bool) -> None:
             p.unlink()
 
 
-def record(out: Path, overwrite: bool = False, splits=("train", "validation", "test")) -> list:
-    """Fly and log every flight of the given splits; returns one summary dict per flight."""
+def record(
+    out: Path,
+    overwrite: bool = False,
+    splits=("train", "validation", "test"),
+    plant: dict | None = None,
+    seed_offset: int = 0,
+) -> list:
+    """Fly and log every flight of the given splits; returns one summary dict per flight.
+
+    ``plant`` is a ``[plant]`` table laid over the flights' (a named plant profile,
+    models.plant.profiles); ``seed_offset`` is added to every flight's seed."""
+    from dataclasses import replace
+
     from groundstation.config import load_config
     from groundstation.sim import simulate
+    from models.plant.settings import PlantSettings
+    from models.schema import build, merged
 
     summaries = []
     for split in splits:
-        for scenario, sep, seed in FLIGHTS[split]:
+        for scenario, sep, base_seed in FLIGHTS[split]:
+            seed = base_seed + seed_offset
             directory = out / split / f"{scenario}_{sep:.2f}_s{seed}"
             _clear(directory, overwrite)
             directory.mkdir(parents=True, exist_ok=True)
             config_path = directory / "config.toml"
             config_path.write_text(flight_config_text(scenario, sep, seed))
+            config = load_config(config_path)
+            if plant:
+                table = merged(plant, {"seed": seed})
+                config = replace(config, plant=build(PlantSettings, table, config_path, "plant"))
             wall = time.perf_counter()
-            result = simulate(load_config(config_path), seed=seed, log_dir=directory)
+            result = simulate(config, seed=seed, log_dir=directory)
             low = result.vehicles["low"]
             summaries.append({
                 "split": split, "flight": directory.name, "sim_s": result.sim_s,

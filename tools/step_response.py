@@ -29,12 +29,15 @@ TOLERANCE_M = 0.05
 
 def undisturbed() -> PlantSettings:
     s = PlantSettings()
-    return replace(s, downwash=replace(s.downwash, enabled=False),
-                   turbulence=replace(s.turbulence, enabled=False),
-                   below=replace(s.below, enabled=False),
-                   ground_effect=replace(s.ground_effect, enabled=False),
-                   mocap=replace(s.mocap, position_noise_m=0.0, attitude_noise_rad=0.0),
-                   radio=replace(s.radio, loss_probability=0.0, jitter_s=0.0))
+    return replace(
+        s,
+        downwash=replace(s.downwash, enabled=False),
+        turbulence=replace(s.turbulence, enabled=False),
+        below=replace(s.below, enabled=False),
+        ground_effect=replace(s.ground_effect, enabled=False),
+        mocap=replace(s.mocap, position_noise_m=0.0, attitude_noise_rad=0.0),
+        radio=replace(s.radio, loss_probability=0.0, jitter_s=0.0),
+    )
 
 
 def step(target: np.ndarray, seconds: float = 3.0, rate_hz: float = 200.0) -> float:
@@ -69,9 +72,11 @@ def step(target: np.ndarray, seconds: float = 3.0, rate_hz: float = 200.0) -> fl
 
 
 def settle_times() -> dict[str, float]:
-    return {"x_step_1m_settle_s": step(START + [1.0, 0.0, 0.0]),
-            "z_step_1m_settle_s": step(START + [0.0, 0.0, 1.0]),
-            "hover_settle_s": step(START)}
+    return {
+        "x_step_1m_settle_s": step(START + [1.0, 0.0, 0.0]),
+        "z_step_1m_settle_s": step(START + [0.0, 0.0, 1.0]),
+        "hover_settle_s": step(START),
+    }
 
 
 def main() -> None:

@@ -24,7 +24,15 @@ from typing import Any, Literal
 
 from groundstation.campaign.scenarios import OVERRIDABLE, Scenario, load_scenario
 from groundstation.control.settings import VARIANTS
-from models.schema import ConfigError, bounded, build, check_schema_version, read_toml
+from models.plant.profiles import knode_model_path, load_profile
+from models.schema import (
+    ConfigError,
+    bounded,
+    build,
+    check_schema_version,
+    merged,
+    read_toml,
+)
 
 SCHEMA_VERSION = 1
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
@@ -57,6 +65,8 @@ class _CampaignFile:
     flight_logs: Literal["all", "first", "none"] = "all"
     trajectory: dict[str, Any] = field(default_factory=dict)
     plant: dict[str, Any] = field(default_factory=dict)
+    plant_profile: str = ""
+    knode_seed: int = bounded(0, ge=0)
 
 
 @dataclass(frozen=True)
@@ -72,6 +82,8 @@ class Campaign:
     scenario_dir: Path
     flight_logs: str
     overrides: dict[str, dict[str, Any]]
+    plant_profile: str = ""
+    knode_model: str = ""  # the plant's own KNODE-DW residual ("": the controllers' own)
 
     @property
     def seeds(self) -> tuple[int, ...]:
@@ -95,6 +107,7 @@ class TrialSpec:
     keep_log: bool
     error: str = ""
     code: str = ""  # code_fingerprint() of the source that flies it
+    knode_model: str = ""  # KNODE-DW residual of every knode variant ("": the config's)
 
     @property
     def case(self) -> tuple[str, str, str]:
@@ -113,7 +126,10 @@ class TrialSpec:
         for f in files:
             digest.update(f.read_bytes() if f.is_file() else b"missing")
         digest.update(
-            repr((self.controllers, self.seed, self.overrides, self.error, self.code)).encode()
+            repr(
+                (self.controllers, self.seed, self.overrides, self.error, self.code)
+                + ((self.knode_model,) if self.knode_model else ())
+            ).encode()
         )
         return digest.hexdigest()[:16]
 
@@ -159,7 +175,13 @@ def load_campaign(path: str | Path) -> Campaign:
                 raise ConfigError(path, f"{key}.{what}", "is empty")
         if study.vary in study.fixed:
             raise ConfigError(path, f"{key}.fixed.{study.vary}", "is the role that varies")
-    overrides = {k: v for k, v in (("trajectory", raw.trajectory), ("plant", raw.plant)) if v}
+    plant = raw.plant
+    if raw.plant_profile:
+        try:
+            plant = merged(load_profile(raw.plant_profile), raw.plant)
+        except ConfigError as exc:
+            raise ConfigError(path, "plant_profile", exc.reason) from None
+    overrides = {k: v for k, v in (("trajectory", raw.trajectory), ("plant", plant)) if v}
     for table, values in overrides.items():
         known = {f.name for f in fields(OVERRIDABLE[table])}
         for key in values:
@@ -176,6 +198,8 @@ def load_campaign(path: str | Path) -> Campaign:
         (path.parent / raw.scenario_dir).resolve(),
         raw.flight_logs,
         overrides,
+        raw.plant_profile,
+        str(knode_model_path(raw.plant_profile, raw.knode_seed)) if raw.plant_profile else "",
     )
 
 
@@ -221,6 +245,7 @@ def expand(campaign: Campaign) -> list[TrialSpec]:
                             keep_log=keep,
                             error=error,
                             code=code,
+                            knode_model=campaign.knode_model,
                         )
                     )
     return specs
@@ -274,4 +299,6 @@ def flight_config(spec: TrialSpec):
     for role, variant in spec.controllers:
         vehicle = scenario.roles[role]
         controllers[vehicle] = replace(controllers[vehicle], variant=variant)
+        if spec.knode_model:  # the residual trained on this campaign's plant
+            controllers[vehicle] = replace(controllers[vehicle], knode_model=spec.knode_model)
     return scenario, replace(config, controllers=controllers)
