@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import subprocess
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 
 import numpy as np
 
@@ -27,13 +28,7 @@ from models.plant.events import PlantEvent, collision_events, state_change_event
 from models.plant.firmware import COUNTS_FULL_SCALE, hover_ratio
 from models.plant.firmware_packets import FirmwarePackets, Packet, boot_firmware_row
 from models.plant.firmware_toc import rate_mode_params
-from models.plant.interactions import (
-    BelowInteraction,
-    CompiledInteraction,
-    GroundEffect,
-    InteractionModel,
-    TruthDownwash,
-)
+from models.plant.interactions import CompiledInteraction, InteractionModel
 from models.plant.layout import (
     GUST_CHANNELS,
     MODE_LEVEL,
@@ -44,8 +39,11 @@ from models.plant.layout import (
     U,
     Z,
 )
+from models.plant.onboard_noise import draws_noise, noise_size
 from models.plant.plant_state import PlantState, frozen, segments
 from models.plant.settings import PlantSettings
+from models.plant.truth import truth_interactions
+from models.plant.uncertainty import draw
 from models.plant.vehicle import VehicleSpec
 from models.rotation import quat_from_yaw_np, rotation_np
 from models.state import POS, QUAT, VEL
@@ -82,7 +80,19 @@ class Plant:
         if len(set(names)) != len(names):
             raise ValueError(f"vehicle names must be unique, got {names}")
         self.settings = settings
-        self.vehicles = tuple(vehicles)
+        self.draw = draw(
+            settings.uncertainty,
+            settings.seed,
+            [v.params for v in vehicles],
+            settings.body_drag.linear_n_per_m_s,
+            settings.motors.time_constant_s,
+        )
+        # the world flies the drawn constants; ``nominal_vehicles`` are the ones given
+        self.nominal_vehicles = tuple(vehicles)
+        self.vehicles = tuple(
+            replace(v, params=d.apply(v.params))
+            for v, d in zip(vehicles, self.draw.vehicles, strict=True)
+        )
         self.names = tuple(names)
         self.index = {name: i for i, name in enumerate(names)}
         self.environment = environment or default_params.environment()
@@ -104,27 +114,8 @@ class Plant:
         self._bind()
 
     def default_interactions(self) -> list[CompiledInteraction]:
-        """The built-in truth models that the settings enable."""
-        s, env = self.settings, self.environment
-        params = [v.params for v in self.vehicles]
-        turb = s.turbulence
-        models: list[CompiledInteraction] = []
-        if s.downwash.enabled:
-            models.append(
-                TruthDownwash(
-                    params,
-                    default_params.downwash(s.downwash_set),
-                    env,
-                    s.downwash.scale_with_thrust,
-                    (turb.intensity, turb.lateral_intensity),
-                )
-            )
-        if s.below.enabled:
-            gust = (s.below.turbulence_intensity, s.below.lateral_turbulence_intensity)
-            models.append(BelowInteraction(params, s.below, env, gust))
-        if s.ground_effect.enabled:
-            models.append(GroundEffect(params, s.ground_effect, s.floor.height_m))
-        return models
+        """The built-in truth models that the settings enable (models.plant.truth)."""
+        return truth_interactions(self.settings, self.vehicles, self.environment, self.draw)
 
     def _bind(self) -> None:
         n, s = len(self.vehicles), self.settings
@@ -137,12 +128,15 @@ class Plant:
         self._last: PlantState | None = None  # the state whose content _work holds
         self._z_next = np.zeros((n, Z.width))
         self._g_next = np.zeros(n * n * GUST_CHANNELS)
-        self._noise = np.zeros(n * n * GUST_CHANNELS)
+        self._noise = np.zeros(noise_size(s, n))
         self._rng = np.random.Generator(np.random.PCG64(0))
         self._tick, self._flagged, self._nearest = np.zeros(1), np.zeros(1), np.zeros(1)
         dt_ctrl = self.ctrl_every * self.dt
-        physics = build_physics(self.vehicles, s, self.environment.gravity_m_s2, dt_ctrl)
-        aero = build_aero(self.vehicles, self.compiled_models, s, self.aero_every * self.dt)
+        physics = build_physics(self.vehicles, s, self.environment.gravity_m_s2, dt_ctrl, self.draw)
+        gravity = self.environment.gravity_m_s2
+        aero = build_aero(
+            self.vehicles, self.compiled_models, s, self.aero_every * self.dt, gravity
+        )
         self.aero_function, self.physics_function = aero, physics
         z_args = [self._z, self._u, self._a, self._tick]
         g_args = [self._z, self._g, self._noise]
@@ -187,6 +181,8 @@ class Plant:
             z[i, Z["x"]][QUAT] = quat_from_yaw_np(v.initial_yaw_rad)
             z[i, Z.index("yaw_des")] = v.initial_yaw_rad
             boot_firmware_row(z[i], params)
+            sag = self.settings.battery_sag
+            z[i, Z.index("soc")] = sag.initial_soc if sag.enabled else 1.0
             if airborne:
                 hover = v.params.mass_kg * gravity / 4.0
                 z[i, Z["motor_n"]] = hover
@@ -292,7 +288,7 @@ class Plant:
                 events += self._firmware.apply(name, packet, self._z[i], self._u[i], t_s)
 
     def _aero_tick(self, rng, t_s: float, collisions, events: list):
-        if self.settings.turbulence.enabled:
+        if draws_noise(self.settings):
             self._noise[:] = rng.standard_normal(self._noise.size)
             self._drew = True
         self._aero.call()

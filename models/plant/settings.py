@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from models.plant.uncertainty import UncertaintySettings
 from models.schema import bounded
 
 
@@ -117,10 +118,96 @@ class DownwashSettings:
     theory), so that a vehicle with its motors off blows nothing; at and above hover it is the
     published model (the cap keeps a stack's momentum from being counted twice: a centre
     vehicle thrusting more than its weight re-accelerates the top vehicle's jet).
+    ``model`` names the family: "dw" (the DW model, the controllers' own family, with the
+    ``downwash_set`` constants) or "delayed_wake" (a Gaussian round jet with a transport
+    delay, ``[plant.wake]``, models.plant.wake).
     """
 
     enabled: bool = True
     scale_with_thrust: bool = True
+    model: Literal["dw", "delayed_wake"] = bounded("dw", doc="truth family (models.plant.wake)")
+
+
+@dataclass(frozen=True)
+class WakeSettings:
+    """Constants of the delayed Gaussian wake (models.plant.wake; lengths m, speeds m/s)."""
+
+    decay_constant: float = bounded(5.8, gt=0.0, doc="B of the round jet's centreline decay")
+    source_diameter_m: float = bounded(0.092, gt=0.0, doc="equal-area disc of the 4 rotors")
+    spreading_rate: float = bounded(0.094, gt=0.0, doc="S: dr_half / dz")
+    drag_coefficient: float = bounded(1.17, ge=0.0)
+    transport_delay: bool = True
+    max_delay_s: float = bounded(0.5, ge=0.0, le=5.0)
+    axial_blend_m: float = bounded(0.02, gt=0.0)
+    range_m: float = bounded(1.0, gt=0.0)
+    range_blend_m: float = bounded(0.1, gt=0.0)
+
+
+@dataclass(frozen=True)
+class DescentInflowSettings:
+    """Thrust lost by rotors descending into their own wake (models.plant.rotor_aero).
+
+    loss = ``max_loss`` exp(-((mu - ``peak_ratio``) / ``width_ratio``)^2) of the collective
+    thrust, mu = descent speed along the body z axis over the induced velocity
+    v_i = sqrt(T / (2 rho A_rotors)).
+    """
+
+    enabled: bool = False
+    max_loss: float = bounded(0.25, ge=0.0, le=0.9)
+    peak_ratio: float = bounded(0.8, gt=0.0, le=3.0)
+    width_ratio: float = bounded(0.35, gt=0.0, le=3.0)
+
+
+@dataclass(frozen=True)
+class RotorDragSettings:
+    """Rotor (blade-flapping and induced) drag that grows with rotor speed (rotor_aero).
+
+    F = -sqrt(T / (m g)) R diag(``at_hover_n_per_m_s``) R^T v: proportional to the summed rotor
+    speed, which goes as sqrt(thrust). With it on, ``body_drag`` is the airframe's alone.
+    """
+
+    enabled: bool = False
+    at_hover_n_per_m_s: tuple[float, ...] = bounded((0.0070, 0.0070, 0.0078), ge=0.0, length=3)
+
+
+@dataclass(frozen=True)
+class BatterySagSettings:
+    """The rotors' thrust as the battery sags over a flight (models.plant.battery_sag).
+
+    The cell (models.plant.battery, its Crazyflie 2.1 defaults) starts at ``initial_soc`` and
+    is drained by the rotors' power. With the build's battery compensation a motor reaches
+    THRUST_MAX only while the loaded terminal voltage V is at least ``full_thrust_voltage_v``
+    (above: capped at THRUST_MAX (V / full)^2); without it, thrust is the PWM curve's times
+    (V / ``reference_voltage_v``)^2.
+    """
+
+    enabled: bool = False
+    initial_soc: float = bounded(0.8, ge=0.0, le=1.0)
+    full_thrust_voltage_v: float = bounded(3.6, gt=0.0, le=5.0)
+    reference_voltage_v: float = bounded(3.9, gt=0.0, le=5.0)
+
+
+@dataclass(frozen=True)
+class ImuSettings:
+    """Onboard gyro noise and motor vibration in the rate loop's measurement (onboard_noise).
+
+    The rate PID sees w + e, e white at the aero rate with standard deviation
+    sqrt(gyro_noise^2 + (vibration_at_hover (T / m g))^2) per axis [rad/s].
+    """
+
+    enabled: bool = False
+    gyro_noise_rad_s: float = bounded(0.004, ge=0.0, le=1.0)
+    vibration_at_hover_rad_s: float = bounded(0.05, ge=0.0, le=2.0)
+
+
+@dataclass(frozen=True)
+class AmbientSettings:
+    """Room air: a force on each vehicle alone, per world axis an Ornstein-Uhlenbeck process
+    of standard deviation ``force_n`` and correlation time ``correlation_time_s``."""
+
+    enabled: bool = False
+    force_n: float = bounded(0.002, ge=0.0, le=1.0)
+    correlation_time_s: float = bounded(1.0, gt=0.0, le=100.0)
 
 
 @dataclass(frozen=True)
@@ -218,6 +305,8 @@ class PlantSettings:
     ``backend`` "vm" evaluates the compiled step in casadi's virtual machine, "jit" compiles
     it to C with the system compiler (cached by source hash; about 10x faster stepping, seconds
     at the first construction of a configuration), "auto" picks "jit" when a compiler exists.
+    ``uncertainty`` draws the true mass, motor lag, thrust gains, drag and downwash constants
+    from ``seed`` (models.plant.uncertainty); the controllers never see them.
     """
 
     seed: int = bounded(0, ge=0)
@@ -229,6 +318,12 @@ class PlantSettings:
     motors: MotorSettings = field(default_factory=MotorSettings)
     body_drag: BodyDragSettings = field(default_factory=BodyDragSettings)
     downwash: DownwashSettings = field(default_factory=DownwashSettings)
+    wake: WakeSettings = field(default_factory=WakeSettings)
+    descent_inflow: DescentInflowSettings = field(default_factory=DescentInflowSettings)
+    rotor_drag: RotorDragSettings = field(default_factory=RotorDragSettings)
+    battery_sag: BatterySagSettings = field(default_factory=BatterySagSettings)
+    imu: ImuSettings = field(default_factory=ImuSettings)
+    ambient: AmbientSettings = field(default_factory=AmbientSettings)
     turbulence: TurbulenceSettings = field(default_factory=TurbulenceSettings)
     below: BelowInteractionSettings = field(default_factory=BelowInteractionSettings)
     ground_effect: GroundEffectSettings = field(default_factory=GroundEffectSettings)
@@ -236,3 +331,4 @@ class PlantSettings:
     events: EventSettings = field(default_factory=EventSettings)
     mocap: MocapSettings = field(default_factory=MocapSettings)
     radio: RadioSettings = field(default_factory=RadioSettings)
+    uncertainty: UncertaintySettings = field(default_factory=UncertaintySettings)
