@@ -86,6 +86,7 @@ def _fake_dongle(config, radio: str, uris, ctx: EdgeContext, dongle_index):
         seed=config.plant.seed,
         ipc_dir=ipc_dir,
         clock=ctx.clock.now,
+        switched_off=config.plant.radio.switched_off,
     )
     return fake.air, [fake.close]
 

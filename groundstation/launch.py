@@ -40,7 +40,7 @@ from groundstation.messages import (
     VehicleState,
     Verdict,
 )
-from groundstation.preflight import check_radios
+from groundstation.preflight import check_setup
 from groundstation.processes.children import Children
 from groundstation.processes.common import ProcessArgs, set_niceness, set_realtime
 from groundstation.processes.graph import (
@@ -102,7 +102,7 @@ class Launcher:
         self.refs = compose.references(self.config)
         for vehicle in self.config.vehicle_names:
             residual_for(self.config, vehicle)  # a missing model: SetupError now
-        check_radios(self.config)  # before any directory or process exists
+        check_setup(self.config)  # the hardware answers: before any directory or process
         root = options.run_root or self.config.logging.directory
         self.run_dir = _fresh_dir(Path(root), self.config.formation.name)
         # the one resolved setup every child loads (overrides included)

@@ -69,6 +69,10 @@ class RadioLink(Protocol):
     def stats(self, vehicle: str) -> LinkCounters:
         """The vehicle's link health."""
 
+    def firmware(self, vehicle: str):
+        """What the vehicle's firmware said it is at connection (``release`` and
+        ``device_type`` strings; drivers.radio.cflib_setup.FirmwareInfo), None before."""
+
     def close(self) -> None:
         """Stop using the link (the firmware's watchdogs then stop the vehicles)."""
 

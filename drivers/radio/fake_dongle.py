@@ -7,7 +7,7 @@ and cflib's radio driver opens this dongle instead of the USB one (drivers.radio
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -43,12 +43,14 @@ def build_fake_dongle(
     ipc_dir: Path | str | None = None,
     clock: Callable[[], float] | None = None,
     timing: RadioTiming = CRAZYRADIO_2,
+    switched_off: Iterable[str] = (),
 ) -> FakeDongle:
     """The fake dongle ``devid`` with an emulated Crazyflie at each URI.
 
     With ``ipc_dir`` the emulators send the plant the packets its firmware acts on and log
     the plant's telemetry; without, they answer the connection and log quiet defaults
     (tests, the radio benchmark). ``clock`` stamps packets for the plant (the flight clock).
+    The vehicles in ``switched_off`` never answer (models.plant.settings RadioSettings).
     """
     air = FakeAir(devid, timing, loss_probability, seed=seed * 7919 + devid)
     sockets = EmulatorSockets(ipc_dir, list(uris)) if ipc_dir is not None else None
@@ -62,6 +64,8 @@ def build_fake_dongle(
             kwargs["clock"] = clock
         emulators[name] = CrtpEmulator(name, firmware, **kwargs)
         air.add(channel, datarate, address, emulators[name])
+        if name in switched_off:
+            air.silence(emulators[name])
     dongle = FakeDongle(air, emulators)
     if sockets is not None:
         dongle.closers.append(sockets.close)

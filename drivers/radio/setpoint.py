@@ -92,6 +92,7 @@ class ThrustCalibration:
 
     ``firmware`` is the version string (e.g. "2026.04"); ``max_thrust_per_motor_n`` the
     firmware's THRUST_MAX [N] (0.12 with 2.1+ props, 0.18 with the thrust upgrade kit);
+    ``device_type`` the platform it reports (e.g. "Crazyflie 2.1"; empty: not recorded).
     ``battery_compensated`` selects the linear map of current firmware (True) or the quadratic
     PWM curve of older firmware (False). ``command_map`` "max_thrust" uses that firmware map,
     c = T / (4 THRUST_MAX) * 65535; "counts_per_newton" a bench fit c = counts_per_newton T.
@@ -107,6 +108,7 @@ class ThrustCalibration:
         "max_thrust", doc="max_thrust: c = T / (4 max) * 65535; counts_per_newton: c = k T"
     )
     counts_per_newton: float = bounded(0.0, ge=0.0, le=1e6, doc="k, counts/N (bench fit)")
+    device_type: str = bounded("", doc="platform the firmware reports; empty: not recorded")
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.max_thrust_per_motor_n) and self.max_thrust_per_motor_n > 0):
@@ -114,6 +116,17 @@ class ThrustCalibration:
                 f"max_thrust_per_motor_n must be a positive number, got "
                 f"{self.max_thrust_per_motor_n!r}"
             )
+
+    def firmware_mismatch(self, release: str, device_type: str) -> str:
+        """Why this record does not hold for a vehicle whose firmware reports ``release`` and
+        ``device_type`` ("" when it holds): the thrust constant is a compile-time choice of
+        the build, so a record is only good for the firmware it was made with."""
+        if release != self.firmware:
+            said = f"reports firmware {release!r}" if release else "does not report its firmware"
+            return f"{said}, calibrated for {self.firmware!r}"
+        if self.device_type and device_type != self.device_type:
+            return f"is a {device_type!r}, calibrated as a {self.device_type!r}"
+        return ""
 
     def newtons_to_counts(self, thrust_n: float) -> float:
         """Thrust command for a collective ``thrust_n`` [N], before rounding and the clamp."""

@@ -39,6 +39,9 @@ def check_flight(cfg: FlightConfig, controller_tables: set[str], gravity_m_s2: f
 
 
 def _names(cfg: FlightConfig, file: Path) -> None:
+    for name in cfg.plant.radio.switched_off:
+        if name not in cfg.vehicles:
+            raise ConfigError(file, "plant.radio.switched_off", f"{name!r} is not a vehicle")
     for table, names in (("vehicles", cfg.vehicles), ("radios", cfg.radios)):
         if not names:
             raise ConfigError(file, table, f"no {table} defined")

@@ -29,6 +29,7 @@ import zmq
 import zmq.utils.monitor
 
 from drivers import registry
+from drivers.radio.base import LinkError
 from drivers.radio.setpoint import Setpoint, encode_setpoint
 from groundstation import codec
 from groundstation.bus.zmq_bus import private_endpoint, wait_readable
@@ -114,6 +115,7 @@ def main(ctx: ProcessContext) -> None:
         ctx.event("link_resumed", "", "streaming before the full connection completes")
     else:
         link.connect(CONNECT_TIMEOUT_S)
+        _check_calibrations(cfg, link, vehicles)
     team = TeamView(ctx.bus, cfg.vehicle_names)
     settings = GuardSettings(takeover_s=STALL_S, failsafe=cfg.supervisor.failsafe)
     monitor = pull.get_monitor_socket(zmq.EVENT_DISCONNECTED)
@@ -164,6 +166,18 @@ def main(ctx: ProcessContext) -> None:
         monitor.close()
         pull.close()
         lock.close()
+
+
+def _check_calibrations(cfg, link, vehicles) -> None:
+    """Refuse to arm (LinkError) a vehicle whose firmware is not the one its thrust record is
+    for (the launcher's pre-flight check said so before; the vehicle may have been swapped)."""
+    for v in vehicles:
+        info = link.firmware(v)
+        release, device = (info.release, info.device_type) if info else ("", "")
+        why = cfg.vehicles[v].thrust.firmware_mismatch(release, device)
+        if why:
+            link.close()
+            raise LinkError(f"{v}: {why} (vehicles.{v}.thrust): refusing to arm")
 
 
 def _feed_poses(send_extpose, team: TeamView, vehicles, now: float) -> None:

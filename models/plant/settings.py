@@ -79,7 +79,7 @@ class FirmwareSettings:
     tumble_tilt_s: float = bounded(1.0, ge=0.0)
     upside_down_s: float = bounded(0.1, ge=0.0)
     crtp_protocol_version: int = bounded(12, ge=4, le=255, doc="platformservice answer")
-    release: str = bounded("2025.12", doc="firmware version string (V_STAG)")
+    release: str = bounded("2026.04", doc="firmware version string (V_STAG)")
     device_type: str = bounded("Crazyflie 2.1", doc="device type name")
     battery_v: float = bounded(3.9, gt=0.0, le=5.0, doc="pm.vbat, V")
     rate_controller: RateControllerSettings = field(default_factory=RateControllerSettings)
@@ -202,11 +202,16 @@ class MocapSettings:
 
 @dataclass(frozen=True)
 class RadioSettings:
-    """Command link: delay = latency + jitter |n| (n standard normal), FIFO, seeded loss."""
+    """Command link: delay = latency + jitter |n| (n standard normal), FIFO, seeded loss.
+    The vehicles named in ``switched_off`` never answer their radio (the fake dongle has
+    nobody at their URI): the dry-run of a vehicle that is off or behind a wrong URI."""
 
     latency_s: float = bounded(0.004, ge=0.0, le=1.0)
     jitter_s: float = bounded(0.001, ge=0.0, le=1.0)
     loss_probability: float = bounded(0.01, ge=0.0, le=1.0)
+    switched_off: tuple[str, ...] = bounded(
+        (), doc="vehicles whose radio does not answer (off, or not at the URI configured)"
+    )
 
 
 @dataclass(frozen=True)

@@ -183,6 +183,7 @@ BAD_FILES = {
     "tcp_off_loopback_without_curve": ("bus.curve", "not a loopback"),
     "curve_key_missing": ("bus.curve.server_public_key_file", "not found"),
     "plant_unknown_key": ("plant.wind_speed", "unknown key"),
+    "switched_off_unknown": ("plant.radio.switched_off", "'cf9' is not a vehicle"),
 }
 
 
