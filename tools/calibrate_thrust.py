@@ -8,7 +8,9 @@ that holds the weight whatever the configured calibration, so over the last half
 hover the mean thrust command c [counts] and the measured take-off mass m (the config's
 ``mass_kg``: weigh the vehicle) give the fit ``counts_per_newton = c / (m g)``, printed as the
 vehicle's ``[vehicles.<name>.thrust]`` table (``command_map = "counts_per_newton"``); the
-equivalent per-motor THRUST_MAX = 65535 / (4 counts_per_newton) is printed beside it.
+equivalent per-motor THRUST_MAX = 65535 / (4 counts_per_newton) is printed beside it. The
+table records the firmware release and device type the vehicle reported: ``fly`` refuses
+the vehicle when its firmware reports another (groundstation/preflight.py).
 
 On a real dongle the pose comes from the config's motion-capture source; on the fake dongle
 (a dry-run config) from the simulated world in this process. The emergency-stop watchdog is
@@ -138,6 +140,7 @@ def fly(session: RadioSession, vehicle: str, height_m: float, hover_s: float) ->
         "thrust_max_per_motor_n": 65535.0 / (4.0 * k),
         "configured_counts_per_newton": cfg.thrust.newtons_to_counts(1.0),
         "firmware": link.firmware(vehicle).release or cfg.thrust.firmware,
+        "device_type": link.firmware(vehicle).device_type,
         "max_thrust_per_motor_n": cfg.thrust.max_thrust_per_motor_n,
         "battery_compensated": cfg.thrust.battery_compensated,
     }
@@ -148,6 +151,7 @@ def table(fit: dict) -> str:
         [
             f"[vehicles.{fit['vehicle']}.thrust]",
             f'firmware = "{fit["firmware"]}"',
+            f'device_type = "{fit["device_type"]}"',
             f"max_thrust_per_motor_n = {fit['max_thrust_per_motor_n']:g}",
             f"battery_compensated = {'true' if fit['battery_compensated'] else 'false'}",
             'command_map = "counts_per_newton"',

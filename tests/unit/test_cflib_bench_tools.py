@@ -53,3 +53,6 @@ def test_the_hover_fit_recovers_the_firmwares_thrust_max(tmp_path, capsys):
     fit = json.loads(capsys.readouterr().out.splitlines()[-1])
     assert fit["thrust_max_per_motor_n"] == pytest.approx(0.18, rel=0.02)  # the plant's build
     assert fit["configured_counts_per_newton"] == pytest.approx(65535 / (4 * 0.15))
+    # the record names the firmware the vehicle reported (the pre-flight check compares it)
+    assert (fit["firmware"], fit["device_type"]) == ("2026.04", "Crazyflie 2.1")
+    assert 'device_type = "Crazyflie 2.1"' in calibrate_thrust.table(fit)
