@@ -140,6 +140,7 @@ class SupervisorActions:
     battery_critical: Action = bounded("land", doc="load-compensated voltage below critical_v")
     controller_failure: Action = bounded("land", doc="solver failures, plan run out")
     controller_late: Action = bounded("warn", doc="late ticks above their fraction")
+    hover_thrust: Action = bounded("land", doc="hover thrust far from what should hold it")
 
 
 @dataclass(frozen=True)
@@ -151,6 +152,16 @@ class BatteryLimits:
     critical_v: float = bounded(3.7, ge=3.0, le=4.2, doc="Crazyswarm2 voltage_critical, V")
     internal_resistance_ohm: float = bounded(0.1, ge=0.0, le=1.0, doc="power path, ohm")
     persist_s: float = bounded(1.0, ge=0.0, le=30.0, doc="below a limit this long, s")
+
+
+@dataclass(frozen=True)
+class HoverThrustLimits:
+    """The ``[supervisor.hover_thrust]`` table: the commanded thrust against what should hold
+    the vehicle (weight minus the modelled interaction; groundstation/safety/hover_watch.py)."""
+
+    band: float = bounded(0.25, gt=0.0, le=1.0, doc="ratio outside 1 +- band: far")
+    persist_s: float = bounded(2.0, gt=0.0, le=30.0, doc="far this long: the action, s")
+    time_constant_s: float = bounded(1.0, gt=0.0, le=10.0, doc="low-pass of the ratio, s")
 
 
 @dataclass(frozen=True)
@@ -191,6 +202,7 @@ class SupervisorSettings:
     actions: SupervisorActions = bounded(SupervisorActions(), doc="each rule's action")
     battery: BatteryLimits = bounded(BatteryLimits(), doc="battery limits")
     prearm: PrearmLimits = bounded(PrearmLimits(), doc="pre-arm check limits")
+    hover_thrust: HoverThrustLimits = bounded(HoverThrustLimits(), doc="hover-thrust watch")
 
 
 MocapSource = Literal["mock", "vicon", "optitrack", "qualisys", "vrpn", "replay"]

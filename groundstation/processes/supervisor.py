@@ -6,7 +6,8 @@ with the team level and one action per vehicle; controllers and link processes a
 (and on its absence). It reads:
 
 - ``state/<v>`` (every state, not only the newest: the tumble and geofence timers need the
-  history), ``heartbeat/<p>``, ``link/<v>`` (ack ratio, latency, battery and thrust),
+  history), ``heartbeat/<p>``, ``link/<v>`` (ack ratio, latency, battery and thrust: the
+  hover-thrust watch compares it with the modelled interaction of ``diag/<v>``),
   ``mocap_health``, ``timing/<controller>/<v>`` and ``diag/<v>`` (controller status), and
   ``event/<p>`` for ``vehicle_cut`` events of other processes (latched like its own cuts);
 - from normal (not conflating) subscribers drained each period: a malformed frame is counted
@@ -32,7 +33,10 @@ from groundstation.messages import (
 )
 from groundstation.processes.common import ProcessContext, main_of
 from groundstation.processes.graph import process_graph, supervised
-from groundstation.safety import rules
+from groundstation.safety import hover_watch, rules
+from models import params
+
+GRAVITY_M_S2 = params.environment().gravity_m_s2
 
 STREAMS = ("state", "heartbeat", "link", "mocap_health", "timing", "diag", "event")
 CUT_EVENT = "vehicle_cut"
@@ -60,7 +64,9 @@ def take(memory, msg, now: float, cfg, team: rules.Team, controllers) -> rules.M
         return rules.remember_heartbeat(memory, msg, now)
     elif isinstance(msg, LinkStats):
         if msg.vehicle in team.vehicles:
-            return rules.remember_link(memory, msg, now, sup)
+            memory = rules.remember_link(memory, msg, now, sup)
+            mass = cfg.vehicles[msg.vehicle].mass_kg
+            return hover_watch.remember_thrust(memory, msg, now, sup, mass, GRAVITY_M_S2)
     elif isinstance(msg, MocapHealth):
         return rules.remember_health(memory, msg, now)
     elif isinstance(msg, FlightEvent):
@@ -69,7 +75,10 @@ def take(memory, msg, now: float, cfg, team: rules.Team, controllers) -> rules.M
     elif isinstance(msg, TimingStats | ControlDiagnostics):
         ours = isinstance(msg, ControlDiagnostics) or msg.process in controllers
         if ours and msg.vehicle in team.vehicles:
-            return rules.remember_controller(memory, msg, now, sup.controller_window_s)
+            memory = rules.remember_controller(memory, msg, now, sup.controller_window_s)
+            if isinstance(msg, ControlDiagnostics):
+                memory = hover_watch.remember_model(memory, msg.vehicle, msg.a_model_m_s2[2])
+            return memory
     return memory
 
 

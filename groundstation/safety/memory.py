@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from groundstation.config import SupervisorSettings
 from groundstation.messages import (
@@ -103,6 +104,8 @@ class Memory:
     outliers_new_s: Mapping[str, float] = field(default_factory=dict)
     controllers: Mapping[str, Controller] = field(default_factory=dict)
     cut: Mapping[str, str] = field(default_factory=dict)
+    hover: Mapping[str, Any] = field(default_factory=dict)  # hover_watch.HoverWatch
+    a_model_z: Mapping[str, float] = field(default_factory=dict)  # modelled, m/s^2
 
 
 def remember_state(

@@ -10,7 +10,9 @@ The rules (docs/safety.md says what each does, its default action, and why):
   tumble;
 - motion capture (rules_mocap.py): staleness, stamps from the future, frame rate, occlusion,
   rejected outliers;
-- team (rules_team.py): heartbeats, radio links, batteries (load-compensated), controllers.
+- team (rules_team.py): heartbeats, radio links, batteries (load-compensated), controllers;
+  the hover thrust against what should hold the vehicle (hover_watch.py: a calibration that
+  does not match the firmware).
 
 The shell feeds messages through the ``remember_*`` functions, calls :func:`judge`, publishes
 the Verdict and latches the cuts with :func:`remember_cuts`.
@@ -22,7 +24,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from groundstation.config import SupervisorSettings
-from groundstation.safety import rules_mocap, rules_team, rules_vehicle
+from groundstation.safety import hover_watch, rules_mocap, rules_team, rules_vehicle
 from groundstation.safety.actions import LEVELS, Finding, resolve, worst_level
 from groundstation.safety.memory import (
     Memory,
@@ -86,7 +88,8 @@ class Judgement:
 
 VEHICLE_RULES = (rules_vehicle.separation, rules_vehicle.geofence, rules_vehicle.tumble)
 MOCAP_RULES = (rules_mocap.staleness, rules_mocap.future_stamps, rules_mocap.health)
-TEAM_RULES = (rules_team.heartbeats, rules_team.links, rules_team.batteries, rules_team.controllers)
+TEAM_RULES = (rules_team.heartbeats, rules_team.links, rules_team.batteries, rules_team.controllers,
+              hover_watch.hover_thrust)  # fmt: skip
 
 
 def findings(settings: SupervisorSettings, team: Team, memory: Memory, t_s: float) -> list:
