@@ -13,7 +13,9 @@ that cmd_roll > 0 is a torque about +x, cmd_pitch > 0 about -y (legacy pitch) an
 cmd_yaw > 0 about -z (controller_pid.c negates the yaw output); ``supervisor.info`` the
 supervisor bitfield
 (supervisor.c: 1 can be armed, 2 armed, 4 auto-armed, 8 can fly, 16 flying, 32 tumbled,
-64 locked, 128 crashed); ``pm.vbat`` the configured battery voltage.
+64 locked, 128 crashed); ``pm.vbat`` the battery's terminal voltage [V] under the rotors'
+collective thrust (models.plant.battery: it sags with the load and with the charge drawn,
+integrated between calls) and ``pm.batteryLevel`` its state of charge [%].
 """
 
 from __future__ import annotations
@@ -22,29 +24,46 @@ import math
 
 import numpy as np
 
+from models.plant import battery
 from models.plant.firmware import COUNTS_FULL_SCALE
 from models.plant.layout import Z
 from models.plant.settings import FirmwareSettings
 from models.rotation import rotation_np
 
-_X, _CMD, _ERR = Z["x"], Z["motor_cmd"], Z["rate_err"]
+_X, _CMD, _ERR, _MOTOR = Z["x"], Z["motor_cmd"], Z["rate_err"], Z["motor_n"]
 _RATIO, _ESTOP, _CRASHED = Z.index("sp_ratio"), Z.index("estop"), Z.index("crashed")
 
 
 class FirmwareLog:
-    """Log values of every vehicle of a plant; keeps the previous velocities for ``acc``."""
+    """Log values of every vehicle of a plant; keeps the previous velocities for ``acc`` and
+    each vehicle's battery (charged to ``firmware.battery_v`` open-circuit at boot)."""
 
     def __init__(self, n: int, firmware: FirmwareSettings, gravity_m_s2: float = 9.81) -> None:
         self.firmware = firmware
         self.gravity = gravity_m_s2
         self._v = np.zeros((n, 3))
         self._t = np.full(n, math.nan)
+        self.battery_params = battery.BatteryParams(
+            capacity_ah=firmware.battery_capacity_ah,
+            internal_resistance_ohm=firmware.battery_resistance_ohm,
+        )
+        soc = battery.soc_of(firmware.battery_v, self.battery_params)
+        self.batteries = [battery.BatteryState(soc=soc) for _ in range(n)]
+
+    def battery_reading(self, z: np.ndarray, i: int, dt_s: float) -> battery.BatteryReading:
+        """Vehicle ``i``'s battery after ``dt_s`` [s] more at its present rotor thrust."""
+        thrust = float(np.sum(z[_MOTOR]))
+        params = self.battery_params
+        if dt_s > 0.0:
+            self.batteries[i] = battery.step(self.batteries[i], thrust, dt_s, params)
+        return battery.reading(self.batteries[i], thrust, params)
 
     def values(self, z: np.ndarray, i: int, t_s: float) -> dict[str, float]:
         """The log values of vehicle ``i`` from its Z row ``z`` at plant time ``t_s``."""
         x = z[_X]
         p, v, q, w = x[0:3], x[3:6], x[6:10], x[10:13]
         dt = t_s - self._t[i]
+        power = self.battery_reading(z, i, dt if dt > 0.0 else 0.0)
         accel = (v - self._v[i]) / dt if dt > 1e-6 else np.zeros(3)
         self._v[i], self._t[i] = v, t_s
         r = rotation_np(q)
@@ -77,5 +96,6 @@ class FirmwareLog:
             "controller.yawRate": deg(rate_des[2]),
             "supervisor.info": float(info),
             "sys.canfly": float(ok), "sys.isFlying": float(flying), "sys.isTumbled": float(crashed),
-            "pm.vbat": self.firmware.battery_v, "pm.batteryLevel": 80.0,
+            "pm.vbat": power.terminal_v,
+            "pm.batteryLevel": round(100.0 * self.batteries[i].soc),
         }  # fmt: skip

@@ -64,7 +64,10 @@ class FirmwareSettings:
     DEFAULT_EMERGENCY_STOP_WATCHDOG_TIMEOUT). ``crtp_protocol_version``, ``release`` and
     ``device_type`` are what platformservice.c answers (PROTOCOL_VERSION, V_STAG, the device
     type name); cflib takes the emergency stop to the supervisor port from protocol 12 on.
-    ``battery_v`` is what ``pm.vbat`` logs (no battery model: a constant).
+    The battery (models.plant.battery): ``battery_v`` is its open-circuit voltage at boot
+    (its state of charge on the firmware's charge curve), ``battery_capacity_ah`` and
+    ``battery_resistance_ohm`` its charge and power-path resistance; ``pm.vbat`` logs the
+    terminal voltage under the rotors' load, which sags with thrust and with discharge.
     """
 
     build: FirmwareBuild = bounded("thrust_upgrade_kit", doc="cf2 build: thrust constants")
@@ -81,7 +84,9 @@ class FirmwareSettings:
     crtp_protocol_version: int = bounded(12, ge=4, le=255, doc="platformservice answer")
     release: str = bounded("2025.12", doc="firmware version string (V_STAG)")
     device_type: str = bounded("Crazyflie 2.1", doc="device type name")
-    battery_v: float = bounded(3.9, gt=0.0, le=5.0, doc="pm.vbat, V")
+    battery_v: float = bounded(3.9, ge=3.0, le=4.2, doc="open-circuit voltage at boot, V")
+    battery_capacity_ah: float = bounded(0.25, gt=0.0, doc="battery charge, Ah")
+    battery_resistance_ohm: float = bounded(0.10, ge=0.0, doc="power path resistance, ohm")
     rate_controller: RateControllerSettings = field(default_factory=RateControllerSettings)
 
     @property

@@ -2,10 +2,14 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from models import params
 from models.plant import battery as b
+from models.plant.firmware_log import FirmwareLog
+from models.plant.layout import Z
+from models.plant.settings import FirmwareSettings
 
 P = b.BatteryParams()
 G = params.environment().gravity_m_s2
@@ -82,3 +86,25 @@ def test_bad_parameters_are_refused():
         b.BatteryParams(capacity_ah=0.0)
     with pytest.raises(ValueError):
         b.BatteryParams(ocv_table_v=(4.2, 3.0))
+
+
+def firmware_row(thrust_n: float) -> np.ndarray:
+    """A plant Z row at rest, level, its four rotors sharing ``thrust_n``."""
+    z = np.zeros(Z.width)
+    z[Z["x"]][9] = 1.0
+    z[Z["motor_n"]] = thrust_n / 4.0
+    return z
+
+
+def test_the_plants_battery_log_sags_with_the_load_and_over_a_flight():
+    fw = FirmwareSettings(battery_v=4.0)
+    log = FirmwareLog(2, fw)
+    idle = log.values(firmware_row(0.0), 0, 0.0)
+    assert idle["pm.vbat"] == pytest.approx(4.0 - fw.battery_resistance_ohm * P.idle_current_a,
+                                            abs=0.01)  # fmt: skip
+    lone = log.values(firmware_row(HOVER_N), 1, 0.0)["pm.vbat"]
+    bottom = log.values(firmware_row(BOTTOM_N), 0, 0.0)["pm.vbat"]
+    assert bottom < lone < idle["pm.vbat"]
+    volts = [log.values(firmware_row(BOTTOM_N), 0, t)["pm.vbat"] for t in np.arange(0.0, 60.0, 0.5)]
+    assert np.all(np.diff(volts) <= 0.0) and volts[0] - volts[-1] > 0.01
+    assert log.values(firmware_row(BOTTOM_N), 0, 60.0)["pm.batteryLevel"] < idle["pm.batteryLevel"]
