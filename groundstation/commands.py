@@ -66,4 +66,3 @@ def dry_run(args: argparse.Namespace) -> int:
 
 def fly(args: argparse.Namespace) -> int:
     return _fly(args, mock_only=False)
-

@@ -28,6 +28,7 @@ from groundstation.bus.curve import load_credentials
 from groundstation.bus.zmq_bus import Bus, address
 from groundstation.clock import MonotonicClock
 from groundstation.config import load_config
+from groundstation.config.checks_paths import socket_names, socket_path_problem
 from groundstation.config.dump import write_config
 from groundstation.errors import SetupError
 from groundstation.flight_meta import flight_meta_of
@@ -56,6 +57,7 @@ from groundstation.safety.prearm import prearm_reasons
 from models.flightlog import FlightLogWriter
 
 LOOP_PERIOD_S = 0.02
+SOCKET_DIR_PREFIX = "gs-"
 RESOLVED_CONFIG = "config.toml"
 LAUNCHER_NICE = SUPERVISOR_NICE
 SEEN_FRESH_S = 0.5
@@ -103,13 +105,21 @@ class Launcher:
         for vehicle in self.config.vehicle_names:
             residual_for(self.config, vehicle)  # a missing model: SetupError now
         check_radios(self.config)  # before any directory or process exists
+        _check_socket_room(self.config)
         root = options.run_root or self.config.logging.directory
+        self.ipc_dir = None  # private sockets are ipc whatever the bus's transport
         self.run_dir = _fresh_dir(Path(root), self.config.formation.name)
+        try:
+            self._setup(options)
+        except BaseException:  # a setup error leaves no run or socket directory behind
+            self._remove_dirs(self.run_dir)
+            raise
+
+    def _setup(self, options: LaunchOptions) -> None:
         # the one resolved setup every child loads (overrides included)
         self.config_file = write_config(self.config, self.run_dir / RESOLVED_CONFIG)
-        self.ipc_dir = None  # private sockets are ipc whatever the bus's transport
         if self.config.bus.ipc_dir is None:
-            self.ipc_dir = Path(tempfile.mkdtemp(prefix="gs-"))
+            self.ipc_dir = Path(tempfile.mkdtemp(prefix=SOCKET_DIR_PREFIX))
         self.clock = MonotonicClock()
         self.processes = Children(self.run_dir, self._args, lambda k, d: self._event(k, "", d),
                                   options.restart_delay_s)  # fmt: skip
@@ -174,9 +184,14 @@ class Launcher:
     def shutdown(self) -> dict[str, int]:
         """Stop every child by pid (bounded by shutdown_timeout_s); exit codes."""
         codes = self.processes.stop(self.options.shutdown_timeout_s)
-        if self.ipc_dir is not None:
-            shutil.rmtree(self.ipc_dir, ignore_errors=True)
+        self._remove_dirs()
         return codes
+
+    def _remove_dirs(self, run_dir: Path | None = None) -> None:
+        """Remove the socket directory (and ``run_dir``, after a failed setup)."""
+        for path in (self.ipc_dir, run_dir):
+            if path is not None:
+                shutil.rmtree(path, ignore_errors=True)
 
     # --- the flight -------------------------------------------------------------------------
 
@@ -304,7 +319,7 @@ class Launcher:
 
     def _finish_phase(self) -> None:
         """Tell every controller the flight is over (zero thrust) before stopping them."""
-        if not hasattr(self, "pub"):
+        if not (hasattr(self, "pub") and hasattr(self, "state")):
             return
         self.state = replace(self.state, phase="done")
         end = self.clock.now() + 0.3
@@ -338,6 +353,16 @@ def _restore_scheduling(policy: int, param) -> None:
         pass
 
 
+def _check_socket_room(config) -> None:
+    """A per-run socket directory in the temporary directory must fit the socket paths."""
+    if config.bus.ipc_dir is not None:
+        return  # checked with the config
+    probe = Path(tempfile.gettempdir()) / (SOCKET_DIR_PREFIX + "x" * 8)  # mkdtemp's 8 letters
+    problem = socket_path_problem(probe, socket_names(config))
+    if problem:
+        raise SetupError(f"the temporary directory (TMPDIR): {problem}, or set bus.ipc_dir")
+
+
 def _fresh_dir(root: Path, formation: str) -> Path:
     stem = time.strftime("%Y%m%d-%H%M%S-") + "".join(c if c.isalnum() else "-" for c in formation)
     for i in range(1000):
@@ -347,7 +372,9 @@ def _fresh_dir(root: Path, formation: str) -> Path:
             return path
         except FileExistsError:
             continue
-    raise RuntimeError(f"no free run directory under {root}")
+        except OSError as exc:
+            raise SetupError(f"cannot make a run directory under {root}: {exc.strerror}") from None
+    raise SetupError(f"no free run directory under {root}")
 
 
 def launch(options: LaunchOptions) -> FlightReport:

@@ -75,7 +75,6 @@ def run(args: argparse.Namespace) -> int:
     return 0 if not data["errors"] else 1
 
 
-
 def _say(line: str) -> None:
     sys.stdout.write(line + "\n")
     sys.stdout.flush()

@@ -2,7 +2,8 @@
 
 A flight setup is one TOML file (``schema_version = 1``); see ``config/tight_istack.toml`` for
 every key with its unit. Tables are typed in ``tables.py``, the root and its look-ups in
-``flight.py``, checks across tables in ``checks.py``, reading in ``load.py``.
+``flight.py``, checks across tables in ``checks.py``, against the file system in
+``checks_paths.py``, reading in ``load.py``.
 """
 
 from groundstation.config.flight import FlightConfig

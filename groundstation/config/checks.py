@@ -18,6 +18,7 @@ from models import params
 from models.schema import ConfigError
 
 NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]*")
+NAME_MAX = 32  # a name goes into topics, socket and file names
 RADIO_URI = re.compile(r"radio://(\d+)/(\d+)/(250K|1M|2M)(/[0-9A-Fa-f]{10})?")
 MOCK_URI = re.compile(r"mock://[A-Za-z0-9_-]+")
 FIRMWARE = re.compile(r"\d{4}\.\d{1,2}(\.\d+)?")
@@ -45,6 +46,9 @@ def _names(cfg: FlightConfig, file: Path) -> None:
         for name in names:
             if not NAME.fullmatch(name):
                 raise ConfigError(file, f"{table}.{name}", "name must match [A-Za-z][A-Za-z0-9_-]*")
+            if len(name) > NAME_MAX:
+                long = f"name is {len(name)} characters, at most {NAME_MAX}"
+                raise ConfigError(file, f"{table}.{name[:NAME_MAX]}...", long)
     if "default" in cfg.vehicles:
         raise ConfigError(file, "vehicles.default", "'default' is reserved for controllers")
 
@@ -115,9 +119,10 @@ def _vehicles(cfg: FlightConfig, file: Path) -> None:
                 f"{key}.radio_uri",
                 f"{uri!r} is not under radios.{radio}.uri_prefix {prefix!r}",
             )
-        if uri in seen_uri:
-            raise ConfigError(file, f"{key}.radio_uri", f"same as vehicles.{seen_uri[uri]}")
-        seen_uri[uri] = name
+        same = uri.lower()  # cflib reads the address's hex digits in either case
+        if same in seen_uri:
+            raise ConfigError(file, f"{key}.radio_uri", f"same as vehicles.{seen_uri[same]}")
+        seen_uri[same] = name
         if not vehicle.mocap_body:
             raise ConfigError(file, f"{key}.mocap_body", "must not be empty")
         if vehicle.mocap_body in seen_body:
@@ -225,10 +230,15 @@ def _geofence(cfg: FlightConfig, file: Path) -> None:
             ),
         )
         for key, point in places:
+            where = ", ".join(f"{p:.3g}" for p in point)
             if not _in_box(point, fence.min_m, fence.max_m):
-                where = ", ".join(f"{p:.3g}" for p in point)
                 raise ConfigError(
                     file, key, f"puts {name} at [{where}], outside supervisor.geofence"
+                )
+            # a point in the air on the fence trips the geofence rule as soon as it is flown
+            if key != f"vehicles.{name}.pad_m" and not _inside(point, fence.min_m, fence.max_m):
+                raise ConfigError(
+                    file, key, f"puts {name} at [{where}], on the boundary of supervisor.geofence"
                 )
 
 
@@ -237,6 +247,14 @@ def _supervisor_and_mocap(cfg: FlightConfig, file: Path) -> None:
     if sup.verdict_valid_s <= sup.verdict_period_s:
         raise ConfigError(
             file, "supervisor.verdict_valid_s", "must exceed verdict_period_s (verdicts lapse)"
+        )
+    fastest = min(1.0 / r.command_rate_hz for r in cfg.radios.values())
+    if sup.verdict_period_s < fastest:
+        raise ConfigError(
+            file,
+            "supervisor.verdict_period_s",
+            f"{sup.verdict_period_s:g} s is below the fastest radio's command period "
+            f"({fastest:.3g} s): verdicts no loop reads only load the CPU",
         )
     if sup.mocap_stale_s <= 1.0 / mocap.rate_hz:
         raise ConfigError(
@@ -331,6 +349,10 @@ def _inside_ellipsoid(a: Vec, b: Vec, xy_m: float, z_m: float) -> bool:
 
 def _in_box(point: Vec, lo: Vec, hi: Vec) -> bool:
     return all(a <= p <= b for a, p, b in zip(lo, point, hi, strict=True))
+
+
+def _inside(point: Vec, lo: Vec, hi: Vec) -> bool:
+    return all(a < p < b for a, p, b in zip(lo, point, hi, strict=True))
 
 
 def _under(uri: str, prefix: str) -> bool:

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from groundstation.config.checks import check_flight
+from groundstation.config.checks_paths import check_paths
 from groundstation.config.flight import FlightConfig
 from groundstation.config.tables import (
     BusSettings,
@@ -73,6 +74,7 @@ def load_config(path: str | Path) -> FlightConfig:
     )
     tables = {name for name in raw.controllers if name != "default"}
     check_flight(cfg, tables, params.environment().gravity_m_s2)
+    check_paths(cfg)
     return cfg
 
 

@@ -183,6 +183,13 @@ BAD_FILES = {
     "tcp_off_loopback_without_curve": ("bus.curve", "not a loopback"),
     "curve_key_missing": ("bus.curve.server_public_key_file", "not found"),
     "plant_unknown_key": ("plant.wind_speed", "unknown key"),
+    "logging_dir_under_file": ("logging.directory", "is a file, not a directory"),
+    "ipc_dir_too_long": ("bus.ipc_dir", "over the 107-byte limit"),
+    "vehicle_name_5000_chars": ("vehicles.cf" + "1" * 30 + "...", "at most 32"),
+    "radio_uri_hex_case": ("vehicles.cf2.radio_uri", "same as vehicles.cf1"),
+    "verdict_period_below_command": ("supervisor.verdict_period_s", "command period"),
+    "slot_on_geofence_boundary": ("formation.slots.cf1", "on the boundary"),
+    "recording_path_unwritable": ("viewer.recording_path", "is a file, not a directory"),
 }
 
 
