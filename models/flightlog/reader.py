@@ -107,16 +107,74 @@ class FlightLog:
 
 
 def _read_rows(path: Path) -> tuple[list[str], list[list[str]], int]:
-    text = path.read_text(encoding="utf-8")
+    """Header and rows of one stream file; a last line without its newline is dropped and
+    counted. Text that is not UTF-8 or not CSV (a field over the csv module's limit) is a
+    FlightLogError naming the file and the line."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise FlightLogError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
     dropped = 0
     if text and not text.endswith("\n"):
         cut = text.rfind("\n")
         text = text[: cut + 1] if cut >= 0 else ""
         dropped = 1
-    rows = list(csv.reader(io.StringIO(text)))
+    reader = csv.reader(io.StringIO(text))
+    try:
+        rows = list(reader)
+    except csv.Error as exc:
+        raise FlightLogError(f"{path}: line {reader.line_num}: {exc}") from None
     if not rows:
         return [], [], dropped
     return rows[0], rows[1:], dropped
+
+
+def _read_meta(path: Path) -> dict[str, Any]:
+    """``meta.json`` checked: UTF-8 JSON, an object, its known keys of their types."""
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise FlightLogError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
+    except json.JSONDecodeError as exc:
+        raise FlightLogError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise FlightLogError(f"{path}: must hold a JSON object, not {type(meta).__name__}")
+    version = meta.get("format_version")
+    if version != FORMAT_VERSION or isinstance(version, bool):
+        raise FlightLogError(
+            f"{path}: format_version is {version!r}; this reader reads {FORMAT_VERSION}"
+        )
+    for key, kind in META_TYPES.items():
+        if key in meta and not isinstance(meta[key], kind):
+            raise FlightLogError(
+                f"{path}: {key} must be a JSON {_JSON_NAME[kind]}, not {type(meta[key]).__name__}"
+            )
+    for key, shape in META_NUMBERS.items():
+        if key in meta and not _numbers(meta[key], shape):
+            raise FlightLogError(f"{path}: {key} must be {shape} numbers")
+    return meta
+
+
+META_TYPES: dict[str, type] = {
+    "flight_id": str,
+    "vehicles": dict,
+    "formation": dict,
+    "controllers": dict,
+    "streams": dict,
+    "units_and_frames": dict,
+}
+META_NUMBERS = {"separation_m": "2", "geofence_m": "2 x 3"}
+_JSON_NAME = {str: "string", dict: "object"}
+
+
+def _numbers(value: Any, shape: str) -> bool:
+    """True when ``value`` is a list of numbers of ``shape`` ("2", "2 x 3")."""
+    sizes = [int(n) for n in shape.split(" x ")]
+    if not isinstance(value, list) or len(value) != sizes[0]:
+        return False
+    if len(sizes) == 1:
+        return all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+    return all(_numbers(v, " x ".join(map(str, sizes[1:]))) for v in value)
 
 
 def _column(name: str, values: list[str], path: Path) -> np.ndarray:
@@ -146,15 +204,7 @@ def read_flight_log(directory: str | Path) -> FlightLog:
     meta: dict[str, Any] = {}
     meta_path = directory / META_FILE
     if meta_path.exists():
-        try:
-            meta = json.loads(meta_path.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise FlightLogError(f"{meta_path}: not valid JSON ({exc})") from None
-        version = meta.get("format_version")
-        if version != FORMAT_VERSION:
-            raise FlightLogError(
-                f"{meta_path}: format_version is {version!r}; this reader reads {FORMAT_VERSION}"
-            )
+        meta = _read_meta(meta_path)
     parts: dict[str, list[dict[str, np.ndarray]]] = {s: [] for s in STREAM_COLUMNS}
     dropped = 0
     for path in sorted(directory.glob("*.csv")):

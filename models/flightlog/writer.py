@@ -30,9 +30,18 @@ def _num(value: Any) -> float:
     return float(value)
 
 
+TEXT_MAX = 10_000
+"""Longest text field written [characters]; longer text is cut (the reader's csv module
+refuses fields over 131072 characters)."""
+
+
 def _text(value: Any) -> str:
-    """One-line text: newlines would break the one-row-per-line guarantee."""
-    return str(value).replace("\r", " ").replace("\n", " ")
+    """One-line text of at most TEXT_MAX characters: newlines would break the
+    one-row-per-line guarantee."""
+    text = str(value)
+    if len(text) > TEXT_MAX:
+        text = text[: TEXT_MAX - 3] + "..."
+    return text.replace("\r", " ").replace("\n", " ")
 
 
 def _vec(values: Iterable[Any], n: int, what: str) -> list[float]:
@@ -53,11 +62,16 @@ def _drop_partial_row(path: Path) -> None:
         fh.seek(size - 1)
         if fh.read(1) == b"\n":
             return
-        back = min(size, 1 << 20)
-        fh.seek(size - back)
-        tail = fh.read(back)
-        cut = tail.rfind(b"\n")
-        fh.truncate(size - back + cut + 1 if cut >= 0 else 0)
+        end = size  # search back, a megabyte at a time, for the last complete line
+        while end > 0:
+            start = max(end - (1 << 20), 0)
+            fh.seek(start)
+            cut = fh.read(end - start).rfind(b"\n")
+            if cut >= 0:
+                fh.truncate(start + cut + 1)
+                return
+            end = start
+        fh.truncate(0)
 
 
 class FlightLogWriter:
@@ -111,6 +125,7 @@ class FlightLogWriter:
                 raise FileExistsError(f"{path} exists; pass append=True to continue it")
             if not new:
                 _drop_partial_row(path)
+                new = path.stat().st_size == 0  # nothing complete was left, not even the header
             buffering = 1 if self.flush_every_s <= 0.0 else 1 << 16
             fh = path.open("a", newline="", encoding="utf-8", buffering=buffering)
             writer = csv.writer(fh, lineterminator="\n")

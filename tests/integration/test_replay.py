@@ -125,3 +125,34 @@ def test_cli_with_a_config_keeps_the_logs_vehicles(tmp_path, capsys):
     assert rec.rows[paths.vehicle("top")] == 10 and rec.rows[paths.THRUST.path("low")] == 10
     assert paths.vehicle("cf1") not in rec.entity_paths
     assert paths.GEOFENCE in rec.entity_paths  # from the config, the log's meta has none
+
+
+def _spoil_field(d: Path) -> Path:
+    with (d / "events.sim.csv").open("a") as fh:
+        fh.write('1.0,sim,,note,"' + "x" * 10_000_000 + '"\n')
+    return d / "events.sim.csv"
+
+
+def _spoil_utf8(d: Path) -> Path:
+    path = d / "states.sim.csv"
+    path.write_bytes(path.read_bytes() + b"1.0,cf1,\xff\xfe\n")
+    return path
+
+
+def _spoil_meta(d: Path) -> Path:
+    path = d / "meta.json"
+    path.write_text(json.dumps({**json.loads(path.read_text()), "geofence_m": "everywhere"}))
+    return path
+
+
+@pytest.mark.parametrize("spoil", [_spoil_field, _spoil_utf8, _spoil_meta])
+def test_cli_names_the_file_of_a_bad_log_in_one_line(flight_log, tmp_path, capsys, spoil):
+    log_dir = tmp_path / "bad"
+    log_dir.mkdir()
+    for f in flight_log.iterdir():
+        if f.is_file():
+            (log_dir / f.name).write_bytes(f.read_bytes())
+    bad = spoil(log_dir)
+    assert replay_cli.main([str(log_dir), "--out", str(tmp_path / "bad.rrd")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"replay error: {bad}: ") and err.count("\n") == 1, err

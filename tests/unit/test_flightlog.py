@@ -198,3 +198,67 @@ def test_buffered_rows_reach_the_file_on_flush(tmp_path):
     w.flush()
     assert path.read_text().count("\n") == 2
     w.close()
+
+
+def test_a_10_mb_field_is_an_error_naming_the_file_and_line(tmp_path):
+    with FlightLogWriter(tmp_path, "launcher") as w:
+        w.append_event(0.0, "launcher", "phase", "", "ok")
+    path = tmp_path / "events.launcher.csv"
+    with path.open("a") as fh:
+        fh.write('1.0,launcher,,phase,"' + "x" * 10_000_000 + '"\n')
+    with pytest.raises(FlightLogError, match=r"events\.launcher\.csv: line 3: field larger"):
+        read_flight_log(tmp_path)
+
+
+def test_the_writer_never_writes_a_field_the_reader_refuses(tmp_path):
+    with FlightLogWriter(tmp_path, "launcher") as w:
+        w.append_event(0.0, "launcher", "note", "", "y" * 10_000_000)
+    (event,) = read_flight_log(tmp_path).events()
+    assert event.detail.startswith("yyy") and event.detail.endswith("...")
+    assert len(event.detail) <= 10_000
+
+
+@pytest.mark.parametrize("name", ["states.mocap.csv", "meta.json"])
+def test_bad_utf8_is_an_error_naming_the_file(tmp_path, name):
+    with FlightLogWriter(tmp_path, "mocap", meta=meta()) as w:
+        w.append_state_vector(0.0, "cf1", random_state())
+    path = tmp_path / name
+    path.write_bytes(path.read_bytes()[:40] + b"\xff\xfe" + path.read_bytes()[40:])
+    with pytest.raises(FlightLogError, match=f"{name}: not UTF-8 text"):
+        read_flight_log(tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("change", "words"),
+    [
+        (lambda m: [m], "must hold a JSON object, not list"),
+        (lambda m: {**m, "format_version": "2"}, "format_version is '2'"),
+        (lambda m: {**m, "vehicles": ["cf1"]}, "vehicles must be a JSON object, not list"),
+        (lambda m: {**m, "flight_id": 7}, "flight_id must be a JSON string, not int"),
+        (lambda m: {**m, "separation_m": [0.1]}, "separation_m must be 2 numbers"),
+        (lambda m: {**m, "geofence_m": [[0, 0, "a"], [1, 1, 1]]}, "geofence_m must be 2 x 3"),
+    ],
+)
+def test_a_wrong_typed_meta_json_is_an_error_naming_the_file(tmp_path, change, words):
+    (tmp_path / "meta.json").write_text(json.dumps(change(meta())))
+    with pytest.raises(FlightLogError, match="meta.json: " + words.replace("'", "'")):
+        read_flight_log(tmp_path)
+
+
+def test_a_restarted_writer_after_a_partial_row_longer_than_a_megabyte(tmp_path):
+    w = FlightLogWriter(tmp_path, "launcher")
+    w.append_event(1.0, "launcher", "phase", "", "arm")
+    w.close()
+    with (tmp_path / "events.launcher.csv").open("a") as fh:
+        fh.write('1.5,launcher,,note,"' + "z" * 3_000_000)  # killed mid-row
+    again = FlightLogWriter(tmp_path, "launcher", append=True)
+    again.append_event(2.0, "launcher", "phase", "", "land")
+    again.close()
+    assert [e.detail for e in read_flight_log(tmp_path).events()] == ["arm", "land"]
+
+
+def test_a_restarted_writer_after_a_partial_header_writes_a_new_one(tmp_path):
+    (tmp_path / "events.launcher.csv").write_text("t_s,sour")
+    with FlightLogWriter(tmp_path, "launcher", append=True) as w:
+        w.append_event(2.0, "launcher", "phase", "", "land")
+    assert [e.detail for e in read_flight_log(tmp_path).events()] == ["land"]
