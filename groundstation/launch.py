@@ -11,11 +11,11 @@ left running. A second Ctrl-C skips the landing. Returns a :class:`FlightReport`
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import signal
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -25,14 +25,14 @@ from groundstation import compose
 from groundstation import sequence as sq
 from groundstation.bus import topics
 from groundstation.bus.curve import load_credentials
-from groundstation.bus.zmq_bus import Bus, address
+from groundstation.bus.zmq_bus import Bus, address, report_drops
 from groundstation.clock import MonotonicClock
 from groundstation.config import load_config
-from groundstation.config.checks_paths import socket_names, socket_path_problem
 from groundstation.config.dump import write_config
 from groundstation.errors import SetupError
 from groundstation.flight_meta import flight_meta_of
 from groundstation.flight_report import FlightReport, summarize
+from groundstation.keyboard import KEY_HELP, StopKey
 from groundstation.loop.modes import AIRBORNE, on_floor
 from groundstation.messages import (
     FlightEvent,
@@ -53,11 +53,12 @@ from groundstation.processes.graph import (
 )
 from groundstation.processes.viewer import recording_path
 from groundstation.residuals import residual_for
+from groundstation.run_dirs import check_socket_room, fresh_run_dir, fresh_socket_dir
 from groundstation.safety.prearm import prearm_reasons
 from models.flightlog import FlightLogWriter
 
 LOOP_PERIOD_S = 0.02
-SOCKET_DIR_PREFIX = "gs-"
+DROP_REPORT_S = 1.0  # how often the launcher reports the bus frames it dropped [s]
 RESOLVED_CONFIG = "config.toml"
 LAUNCHER_NICE = SUPERVISOR_NICE
 SEEN_FRESH_S = 0.5
@@ -105,10 +106,10 @@ class Launcher:
         for vehicle in self.config.vehicle_names:
             residual_for(self.config, vehicle)  # a missing model: SetupError now
         check_radios(self.config)  # before any directory or process exists
-        _check_socket_room(self.config)
+        check_socket_room(self.config)
         root = options.run_root or self.config.logging.directory
         self.ipc_dir = None  # private sockets are ipc whatever the bus's transport
-        self.run_dir = _fresh_dir(Path(root), self.config.formation.name)
+        self.run_dir = fresh_run_dir(Path(root), self.config.formation.name)
         try:
             self._setup(options)
         except BaseException:  # a setup error leaves no run or socket directory behind
@@ -119,7 +120,7 @@ class Launcher:
         # the one resolved setup every child loads (overrides included)
         self.config_file = write_config(self.config, self.run_dir / RESOLVED_CONFIG)
         if self.config.bus.ipc_dir is None:
-            self.ipc_dir = Path(tempfile.mkdtemp(prefix=SOCKET_DIR_PREFIX))
+            self.ipc_dir = fresh_socket_dir()
         self.clock = MonotonicClock()
         self.processes = Children(self.run_dir, self._args, lambda k, d: self._event(k, "", d),
                                   options.restart_delay_s)  # fmt: skip
@@ -132,6 +133,7 @@ class Launcher:
         self.seen = Observed()
         self.transitions: list[sq.Transition] = []
         self.prearm: list[str] | None = None  # the last pre-arm reasons (None: not checked)
+        self._drops, self._drops_reported_s = 0, -math.inf  # bus frames dropped, reported
 
     def _meta(self) -> dict:
         return flight_meta_of(
@@ -199,6 +201,13 @@ class Launcher:
         self.interrupts += 1
         self.abort_reason = self.abort_reason or "interrupted (Ctrl-C)"
 
+    def emergency_stop(self, reason: str) -> None:
+        """Stop every vehicle now (no landing): the flight ends and every controller and link
+        process sends zero thrust (the launcher's second Ctrl-C does the same)."""
+        self.interrupts = max(self.interrupts, 2)
+        self.abort_reason = self.abort_reason or f"emergency stop ({reason})"
+        self._event("emergency_stop", "", reason)
+
     def _event(self, kind: str, vehicle: str, detail: str) -> None:
         now = max(self.clock.now(), 0.0)
         self.log.append_event(now, LAUNCHER, kind, vehicle, detail)
@@ -253,6 +262,7 @@ class Launcher:
 
     def run(self) -> FlightReport:
         previous = signal.signal(signal.SIGINT, self._interrupt)
+        self.stop_key = StopKey()
         say = self.options.say
         niceness = os.getpriority(os.PRIO_PROCESS, 0)
         policy = os.sched_getscheduler(0), os.sched_getparam(0)
@@ -262,12 +272,15 @@ class Launcher:
             self._open_bus()
             self.start()
             say(f"run directory: {self.run_dir}")
+            if self.stop_key.active:
+                say(KEY_HELP)
             say(f"started {len(self.children)} processes; waiting until every one is ready "
                 "(the first run compiles each controller's C code, cached afterwards)")  # fmt: skip
             self.state = sq.start(self.clock.now())
             self._fly(say)
         finally:
             signal.signal(signal.SIGINT, previous)
+            self.stop_key.close()
             if self.options.realtime:
                 _restore_scheduling(*policy)
             if self.options.raise_priority:
@@ -295,6 +308,11 @@ class Launcher:
                 self._poll_now()
                 continue
             self._read_bus()
+            if self.stop_key.pressed():
+                self.emergency_stop("stop key pressed")
+            if now - self._drops_reported_s >= DROP_REPORT_S:
+                self._drops_reported_s = now
+                self._drops = report_drops(self.bus, self._drops, self._event)
             self.state, changes = sq.advance(self.plan, self.state, self._inputs(now))
             for tr in changes:
                 self.transitions.append(tr)
@@ -334,10 +352,10 @@ class Launcher:
         self.pub = self.bus.publisher()
         self.beats = self.bus.subscriber(topics.stream_prefix("heartbeat"), expect=Heartbeat)
         self.state_subs = {
-            v: self.bus.subscriber(topics.exact("state", v), conflate=True, expect=VehicleState)
+            v: self.bus.subscriber(topics.exact("state", v), latest=True, expect=VehicleState)
             for v in self.config.vehicle_names
         }
-        self.verdict_sub = self.bus.subscriber(topics.exact("verdict"), conflate=True,
+        self.verdict_sub = self.bus.subscriber(topics.exact("verdict"), latest=True,
                                                expect=Verdict)  # fmt: skip
 
     def _close_bus(self) -> None:
@@ -351,30 +369,6 @@ def _restore_scheduling(policy: int, param) -> None:
             os.sched_setscheduler(tid, policy, param)
     except (OSError, AttributeError):
         pass
-
-
-def _check_socket_room(config) -> None:
-    """A per-run socket directory in the temporary directory must fit the socket paths."""
-    if config.bus.ipc_dir is not None:
-        return  # checked with the config
-    probe = Path(tempfile.gettempdir()) / (SOCKET_DIR_PREFIX + "x" * 8)  # mkdtemp's 8 letters
-    problem = socket_path_problem(probe, socket_names(config))
-    if problem:
-        raise SetupError(f"the temporary directory (TMPDIR): {problem}, or set bus.ipc_dir")
-
-
-def _fresh_dir(root: Path, formation: str) -> Path:
-    stem = time.strftime("%Y%m%d-%H%M%S-") + "".join(c if c.isalnum() else "-" for c in formation)
-    for i in range(1000):
-        path = root / (stem if i == 0 else f"{stem}-{i}")
-        try:
-            path.mkdir(parents=True)
-            return path
-        except FileExistsError:
-            continue
-        except OSError as exc:
-            raise SetupError(f"cannot make a run directory under {root}: {exc.strerror}") from None
-    raise SetupError(f"no free run directory under {root}")
 
 
 def launch(options: LaunchOptions) -> FlightReport:

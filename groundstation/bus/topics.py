@@ -1,10 +1,11 @@
 """Topics of the bus, built in this one place.
 
 A topic is ``<stream>`` or ``<stream>/<key>`` (key: a vehicle, or ``<process>/<vehicle>`` for
-timing), ASCII, followed by one space: the frame on the wire is ``topic + b" " + payload``
-(one ZeroMQ frame, so CONFLATE works). Names never contain ``/`` or a space, so subscribing
-to ``exact(...)`` (topic with its space) matches that topic only, and ``stream_prefix(...)``
-matches every key of a stream.
+timing), ASCII, followed by one space: the frame on the wire is
+``topic + b" " + incarnation + counter + b" " + payload`` (one ZeroMQ frame; the incarnation
+names the publisher's lifetime, its counter orders the frames of one topic within it). Names never
+contain ``/`` or a space, so subscribing to ``exact(...)`` (topic with its space) matches that
+topic only, and ``stream_prefix(...)`` matches every key of a stream.
 
 Streams and their keys:
 
@@ -93,11 +94,31 @@ def topic_of(msg: m.Message) -> bytes:
     return topic(stream, vehicle) if vehicle else topic(stream)
 
 
-def frame(topic_bytes: bytes, payload: bytes) -> bytes:
-    return topic_bytes + SEPARATOR + payload
+INCARNATION_BYTES = 16
+"""A publisher's incarnation on the wire: 16 lower-case hex digits (a random 64-bit id drawn
+when the publisher is made), followed by its frame counter (16 hex digits, from 0): a
+restarted process is a new incarnation, so its counter starting again is no replay."""
+RAW_INCARNATION = b"0" * INCARNATION_BYTES
+"""The incarnation of frames built without a publisher (tests putting frames on the bus)."""
+_HEX = frozenset(b"0123456789abcdef")
+_HEADER = 2 * INCARNATION_BYTES
 
 
-def split(data: bytes) -> tuple[bytes, bytes] | None:
-    """(topic, payload) of a frame, or None when it has no separator."""
-    head, sep, payload = data.partition(SEPARATOR)
-    return (head, payload) if sep else None
+def frame(
+    topic_bytes: bytes, payload: bytes, incarnation: bytes = RAW_INCARNATION, counter: int = 0
+) -> bytes:
+    """``topic SP incarnation counter SP payload``: one ZeroMQ frame (subscriptions match the
+    topic); ``counter`` is the publisher's count of frames sent before this one."""
+    return b"%s %s%016x %s" % (topic_bytes, incarnation, counter, payload)
+
+
+def split(data: bytes) -> tuple[bytes, bytes, int, bytes] | None:
+    """(topic, incarnation, counter, payload) of a frame, or None when it is not one."""
+    head, sep, rest = data.partition(SEPARATOR)
+    if not sep or len(rest) <= _HEADER or rest[_HEADER : _HEADER + 1] != SEPARATOR:
+        return None
+    header = rest[:_HEADER]
+    if not _HEX.issuperset(header):
+        return None
+    n = INCARNATION_BYTES
+    return head, header[:n], int(header[n:], 16), rest[_HEADER + 1 :]

@@ -7,20 +7,22 @@ frames between them in C. Processes therefore need only the two endpoints of the
 across machines), may start in any order, and a radio process on a second computer connects
 like any other. Subscriptions travel upstream, so publishers send only what someone wants.
 
-Frames are single-part: ``topic + b" " + codec payload`` (FACTS.md 8: CONFLATE needs single
-frames and keeps one message per socket, so a latest-value consumer opens one conflated
-subscriber per topic). Every received frame is checked: a frame without a separator, one the
-codec refuses, or one whose content does not belong on its topic is counted and dropped;
-receiving never raises for bad input.
+Frames are single-part: ``topic + b" " + incarnation + counter + b" " + codec payload``
+(groundstation.bus.topics). Every publisher draws a random incarnation id when it is made
+and counts the frames it publishes; every received frame is checked before it is kept
+(groundstation.bus.subscriber): malformed, misplaced and replayed or out-of-order frames are
+counted and dropped, and a latest-value subscriber keeps the newest valid message (no
+ZeroMQ CONFLATE, which keeps whatever frame came last, good or not). Receiving never raises
+for bad input.
 """
 
 from __future__ import annotations
 
 import itertools
 import logging
+import os
 import threading
-import time
-from collections.abc import Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,13 +36,15 @@ from groundstation.bus.curve import (
     secure_server,
     start_authenticator,
 )
+from groundstation.bus.subscriber import Subscriber
 from groundstation.config import BusSettings
 from groundstation.messages import Message
 
 log = logging.getLogger(__name__)
 
 HIGH_WATER_MARK = 100_000
-"""Send and receive queue bound, messages (a low PUB HWM drops messages: FACTS.md 8)."""
+"""Send and receive queue bound, messages (libzmq zmq_setsockopt(3) ZMQ_SNDHWM: a PUB socket
+drops what exceeds its high-water mark, so a low one loses messages in bursts)."""
 LINGER_MS = 200
 
 
@@ -81,41 +85,15 @@ def private_endpoint(settings: BusSettings, ipc_dir: Path | None, name: str) -> 
     return f"ipc://{directory}/{name}"
 
 
-@dataclass
-class DropCounts:
-    """What a subscriber received and what it dropped, cumulative."""
-
-    received: int = 0
-    malformed: int = 0
-    misplaced: int = 0
-    last_reason: str = ""
-
-    @property
-    def dropped(self) -> int:
-        return self.malformed + self.misplaced
-
-
-def wait_readable(socket: zmq.Socket, timeout_s: float) -> bool:
-    """True when ``socket`` has a frame within ``timeout_s`` [s]. zmq polls in whole
-    milliseconds (a shorter timeout would return at once and make a caller spin), so the
-    sub-millisecond remainder is slept."""
-    if timeout_s <= 0.0:
-        return bool(socket.poll(0))
-    whole_ms = int(timeout_s * 1000.0)
-    if whole_ms and socket.poll(whole_ms):
-        return True
-    rest = timeout_s - whole_ms / 1000.0
-    if rest > 0.0:
-        time.sleep(rest)
-    return bool(socket.poll(0))
-
-
 class Publisher:
-    """Publishes messages on their topics; assigns per-publisher sequence numbers."""
+    """Publishes messages on their topics; assigns per-publisher sequence numbers within a
+    random incarnation id (16 hex digits, drawn here: a restarted process is a new one)."""
 
     def __init__(self, socket: zmq.Socket) -> None:
         self.socket = socket
         self._seq = itertools.count()
+        self.incarnation = os.urandom(topics.INCARNATION_BYTES // 2).hex().encode("ascii")
+        self.frames = 0  # frames published: the wire counter within the incarnation
         self.sent = 0
 
     def seq(self) -> int:
@@ -123,7 +101,9 @@ class Publisher:
         return next(self._seq)
 
     def publish(self, msg: Message) -> None:
-        self.send_raw(topics.frame(topics.topic_of(msg), codec.encode(msg)))
+        data = topics.frame(topics.topic_of(msg), codec.encode(msg), self.incarnation, self.frames)
+        self.frames += 1
+        self.send_raw(data)
 
     def send_raw(self, data: bytes) -> None:
         """Send one frame as is (tests use it to put malformed frames on the bus)."""
@@ -132,111 +112,6 @@ class Publisher:
             self.sent += 1
         except zmq.Again:
             log.warning("bus: send queue full, message dropped")
-
-
-class Subscriber:
-    """Receives valid messages of the subscribed topic prefixes; drops and counts the rest.
-
-    ``expect`` narrows what is valid (e.g. VehicleState). With ``conflate`` the socket keeps
-    only the newest frame: give it one exact topic.
-    """
-
-    def __init__(
-        self, socket: zmq.Socket, prefixes: Sequence[bytes], expect: type[Message]
-    ) -> None:
-        self.socket = socket
-        self.prefixes = tuple(prefixes)
-        self.expect = expect
-        self.counts = DropCounts()
-
-    def _accept(self, data: bytes) -> Message | None:
-        self.counts.received += 1
-        parts = topics.split(data)
-        if parts is None:
-            return self._drop("malformed", "frame without a topic separator")
-        head, payload = parts
-        try:
-            msg = codec.decode(payload, self.expect)
-        except codec.DecodeError as exc:
-            return self._drop("malformed", str(exc))
-        try:
-            expected_topic = topics.topic_of(msg)
-        except topics.TopicError as exc:
-            return self._drop("misplaced", str(exc))
-        if expected_topic != head:
-            return self._drop("misplaced", f"{type(msg).__name__} on topic {head!r}")
-        return msg
-
-    def _drop(self, kind: str, reason: str) -> None:
-        if kind == "malformed":
-            self.counts.malformed += 1
-        else:
-            self.counts.misplaced += 1
-        self.counts.last_reason = reason[:200]
-        return None
-
-    def recv(self, timeout_ms: float = 0.0) -> Message | None:
-        """The next valid message, waiting up to ``timeout_ms`` for one; None if none."""
-        deadline = time.monotonic() + timeout_ms / 1000.0
-        while True:
-            try:
-                data = self.socket.recv(zmq.NOBLOCK)
-            except zmq.Again:
-                remaining_s = deadline - time.monotonic()
-                if remaining_s <= 0 or not wait_readable(self.socket, remaining_s):
-                    return None
-                continue
-            msg = self._accept(data)
-            if msg is not None:
-                return msg
-
-    def newest(self, limit: int = 10_000) -> Message | None:
-        """The newest valid message among the frames queued now (None: none valid).
-
-        Frames are taken off the socket without decoding; only the newest is decoded, and
-        an older one only when every newer one is refused, so a malformed newest frame
-        never hides the good one before it (a conflating socket would keep only the
-        malformed one), and decoding costs one frame per call in the normal case. Frames
-        refused on the way are counted like any other drop."""
-        frames = []
-        for _ in range(limit):
-            try:
-                frames.append(self.socket.recv(zmq.NOBLOCK))
-            except zmq.Again:
-                break
-        for tried, data in enumerate(reversed(frames), start=1):
-            msg = self._accept(data)
-            if msg is not None:
-                self.counts.received += len(frames) - tried  # older frames, not decoded
-                return msg
-        return None
-
-    def drain(self, limit: int = 100_000) -> list[Message]:
-        """Every valid message already queued (up to ``limit`` frames), oldest first."""
-        out = []
-        for _ in range(limit):
-            try:
-                data = self.socket.recv(zmq.NOBLOCK)
-            except zmq.Again:
-                break
-            msg = self._accept(data)
-            if msg is not None:
-                out.append(msg)
-        return out
-
-
-class Readable:
-    """Which of a set of subscribers have frames queued: one poll for all of them (cheaper
-    than trying each socket, which raises zmq.Again for every empty one)."""
-
-    def __init__(self, subscribers: Sequence[Subscriber]) -> None:
-        self.poller = zmq.Poller()
-        for sub in subscribers:
-            self.poller.register(sub.socket, zmq.POLLIN)
-
-    def now(self) -> set:
-        """The sockets with a frame queued now."""
-        return {sock for sock, _ in self.poller.poll(0)}
 
 
 class Bus:
@@ -270,22 +145,20 @@ class Bus:
         return Publisher(sock)
 
     def subscriber(
-        self, *prefixes: bytes, conflate: bool = False, expect: type[Message] = Message
+        self, *prefixes: bytes, latest: bool = False, expect: type[Message] = Message
     ) -> Subscriber:
-        """A subscriber of ``prefixes`` (from :mod:`groundstation.bus.topics`)."""
+        """A subscriber of ``prefixes`` (from :mod:`groundstation.bus.topics`); with ``latest``
+        its ``recv`` gives the newest valid message of its one topic."""
         if not prefixes:
             raise ValueError("subscribe to at least one topic prefix")
-        if conflate and len(prefixes) != 1:
-            raise ValueError("a conflating subscriber keeps one message: give it one topic")
+        if latest and len(prefixes) != 1:
+            raise ValueError("a latest-value subscriber keeps one message: give it one topic")
         sock = self._socket(zmq.SUB)
-        if conflate:
-            sock.setsockopt(zmq.CONFLATE, 1)
-        else:
-            sock.rcvhwm = HIGH_WATER_MARK
+        sock.rcvhwm = HIGH_WATER_MARK
         for prefix in prefixes:
             sock.setsockopt(zmq.SUBSCRIBE, prefix)
         sock.connect(self.where.subscribe)
-        sub = Subscriber(sock, prefixes, expect)
+        sub = Subscriber(sock, prefixes, expect, latest)
         self.subscribers.append(sub)
         return sub
 
@@ -299,6 +172,17 @@ class Bus:
         self._sockets.clear()
         if self._own_context and not self.context.closed:
             self.context.term()
+
+
+def report_drops(bus: Bus, reported: int, event: Callable[[str, str, str], None]) -> int:
+    """Tell ``event`` (kind, vehicle, detail) of the frames ``bus``'s subscribers dropped
+    since ``reported`` were: a ``bus_dropped`` event; returns the count now reported."""
+    dropped = bus.dropped()
+    if dropped > reported:
+        reasons = "; ".join(sorted({s.counts.last_reason for s in bus.subscribers
+                                    if s.counts.dropped}))  # fmt: skip
+        event("bus_dropped", "", f"{dropped} frames dropped; last: {reasons}")
+    return dropped
 
 
 class Forwarder:

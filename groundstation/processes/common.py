@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from groundstation.bus.curve import load_credentials
-from groundstation.bus.zmq_bus import Bus, address
+from groundstation.bus.zmq_bus import Bus, address, report_drops
 from groundstation.clock import make_clock
 from groundstation.config import load_config
 from groundstation.messages import FlightEvent, Heartbeat
@@ -166,11 +166,7 @@ class ProcessContext:
         self.log.append_event(now, self.name, kind, vehicle, detail)
 
     def _report_drops(self, now: float) -> None:
-        dropped = self.bus.dropped()
-        if dropped > self._reported_drops:
-            reasons = {s.counts.last_reason for s in self.bus.subscribers if s.counts.dropped}
-            self._reported_drops = dropped
-            self.event("bus_dropped", "", f"{dropped} frames dropped; last: {'; '.join(reasons)}")
+        self._reported_drops = report_drops(self.bus, self._reported_drops, self.event)
 
     def close(self) -> None:
         self.log.close()

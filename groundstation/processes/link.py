@@ -31,7 +31,8 @@ import zmq.utils.monitor
 from drivers import registry
 from drivers.radio.setpoint import Setpoint, encode_setpoint
 from groundstation import codec
-from groundstation.bus.zmq_bus import private_endpoint, wait_readable
+from groundstation.bus.subscriber import wait_readable
+from groundstation.bus.zmq_bus import private_endpoint
 from groundstation.loop.link_guard import GRAVITY_M_S2, GuardSettings, LinkGuard, Sent
 from groundstation.messages import (
     CommandBatch,

@@ -29,7 +29,7 @@ from pathlib import Path
 
 from drivers.radio.plant_wire import PlantSockets
 from groundstation import compose
-from groundstation.bus.zmq_bus import wait_readable
+from groundstation.bus.subscriber import wait_readable
 from groundstation.messages import MocapFrame
 from groundstation.processes.common import ProcessContext, main_of
 from models.plant.firmware_log import FirmwareLog

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from groundstation.bus import topics
-from groundstation.bus.zmq_bus import Readable
+from groundstation.bus.subscriber import Readable
 from groundstation.loop.radio_loop import PhaseView
 from groundstation.loop.vehicle_loop import Observation
 from groundstation.messages import FlightPhase, VehicleState, Verdict

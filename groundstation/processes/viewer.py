@@ -2,7 +2,7 @@
 one rerun recording, through groundstation.viz's throttled view and socket-free loop.
 
 Decimated at the source: the latest-value streams (states at the mocap rate, references and
-controller diagnostics) come through one conflated subscriber per topic, read once per
+controller diagnostics) come through one latest-value subscriber per topic, read once per
 viewer frame (``viewer.rate_hz``), so the viewer decodes only what it draws; the streams
 where every message counts (events, verdicts, phases, heartbeats, timing, link health) are
 drained in full each frame.
@@ -34,7 +34,7 @@ def recording_path(config, run_dir):
 
 def main(ctx: ProcessContext) -> None:
     cfg = ctx.config
-    latest = [ctx.bus.subscriber(topics.exact(s, v), conflate=True)
+    latest = [ctx.bus.subscriber(topics.exact(s, v), latest=True)
               for s in LATEST for v in cfg.vehicle_names]  # fmt: skip
     every = ctx.bus.subscriber(*(topics.stream_prefix(s) for s in EVERY))
     view = FlightView.from_config(

@@ -65,7 +65,7 @@ def test_dry_run_flies_lands_and_drops_malformed_frames(fly):
     log = read_flight_log(report.run_dir)
     drops = [e for e in log.events() if e.kind == "bus_dropped"]
     droppers = {e.source for e in drops}
-    assert {"ctl-radio_a", "supervisor", "link-radio_a"} <= droppers, droppers
+    assert {"ctl-radio_a", "supervisor", "link-radio_a", "launcher"} <= droppers, droppers
     procs = ("ctl-radio_a", "ctl-radio_b", "link-radio_a", "link-radio_b", "mocap", "plant")
     for process in procs:
         assert (report.run_dir / f"{process}.out").exists()

@@ -3,6 +3,7 @@
 import math
 import time
 
+import numpy as np
 import pytest
 
 from groundstation import codec
@@ -95,7 +96,7 @@ def test_messages_cross_the_forwarder_in_order(bus):
 
 def test_conflation_keeps_the_latest_per_topic(bus):
     pub = bus.publisher()
-    subs = {v: bus.subscriber(topics.exact("state", v), conflate=True) for v in ("cf1", "cf2")}
+    subs = {v: bus.subscriber(topics.exact("state", v), latest=True) for v in ("cf1", "cf2")}
     for v, sub in subs.items():
         wait_joined(pub, sub, state(v, t_s=0.0))
     for i in range(200):
@@ -156,3 +157,46 @@ def test_nan_fields_survive_the_bus(bus):
     pub.publish(t)
     got = sub.recv(timeout_ms=500)
     assert math.isnan(got.mocap_to_command_ms)
+
+
+def test_replayed_and_out_of_order_frames_are_dropped_within_an_incarnation(bus):
+    pub = bus.publisher()
+    sub = bus.subscriber(topics.stream_prefix("state"))
+    wait_joined(pub, sub, state(t_s=0.0))
+    old, new = b"1" * 16, b"2" * 16
+
+    def send(incarnation, counter, seq):
+        pub.send_raw(topics.frame(b"state/cf1", codec.encode(state(seq=seq)), incarnation, counter))
+
+    for incarnation, counter, seq in [
+        (old, 5, 1), (old, 6, 2), (old, 6, 3), (old, 4, 4),  # a replay, then one going back
+        (new, 0, 5), (new, 1, 6),  # a restarted publisher: a new incarnation counts from 0
+        (old, 6, 7), (old, 7, 8),  # the old incarnation replayed, then its next frame
+    ]:  # fmt: skip
+        send(incarnation, counter, seq)
+    got = until(lambda: sub.drain() or None)
+    got += [g for _ in range(20) for g in sub.drain() if time.sleep(0.005) is None]
+    assert [g.seq for g in got] == [1, 2, 5, 6, 8]
+    assert sub.counts.replayed == 3 and sub.counts.dropped == 3
+    assert "after" in sub.counts.last_reason
+
+
+def test_a_latest_value_subscriber_keeps_the_newest_valid_frame(bus):
+    pub = bus.publisher()
+    sub = bus.subscriber(topics.exact("state", "cf1"), latest=True, expect=m.VehicleState)
+    wait_joined(pub, sub, state(t_s=0.0))
+    pub.publish(state(seq=1, z=1.5))
+    replay = topics.frame(b"state/cf1", codec.encode(state(seq=2, z=9.0)), pub.incarnation, 0)
+    rng = np.random.default_rng(1)
+    fuzz = [b"state/cf1 " + rng.bytes(int(rng.integers(0, 80))) for _ in range(10_000)]
+    for data in [*fuzz, replay, b"state/cf1 garbage"]:
+        pub.send_raw(data)
+    time.sleep(0.3)
+    got = sub.recv(timeout_ms=500)
+    assert got is not None and got.position_m[2] == 1.5
+    assert sub.counts.malformed == len(fuzz) + 1 and sub.counts.replayed == 1
+    restarted = bus.publisher()  # a new incarnation: its count starts again at 0
+    got = until(lambda: restarted.publish(state(seq=0, z=0.5)) or sub.recv(timeout_ms=10))
+    assert got.position_m[2] == 0.5 and sub.counts.replayed == 1  # not a replay
+    pub.publish(state(seq=3, z=2.5))
+    assert until(lambda: sub.recv(timeout_ms=10)).position_m[2] == 2.5

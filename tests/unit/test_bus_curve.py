@@ -79,7 +79,7 @@ def received_within(sub, pub, msg, seconds):
 def test_keyed_client_talks_through_the_curve_bus(secured):
     bus, creds = secured
     client = bus(creds)
-    sub = client.subscriber(topics.exact("verdict"), conflate=True, expect=m.Verdict)
+    sub = client.subscriber(topics.exact("verdict"), latest=True, expect=m.Verdict)
     got = received_within(sub, client.publisher(), verdict("warn"), 3.0)
     assert got is not None and got.level == "warn"
 
@@ -126,7 +126,7 @@ def test_a_peer_without_the_key_cannot_listen(secured, keys):
     _, directory = keys
     rogue_public, rogue_secret = zmq.auth.load_certificate(directory / "rogue.key_secret")
     eavesdropper = bus(CurveCredentials(creds.server_public, rogue_public, rogue_secret))
-    sub = eavesdropper.subscriber(topics.exact("verdict"), conflate=True)
+    sub = eavesdropper.subscriber(topics.exact("verdict"), latest=True)
     assert received_within(sub, bus(creds).publisher(), verdict(), 1.0) is None
 
 
