@@ -13,6 +13,7 @@ import re
 from pathlib import Path
 
 from groundstation.config.flight import FlightConfig
+from groundstation.config.hover import check_hover
 from groundstation.config.tables import NETWORK_MOCAP, Vec
 from models import params
 from models.schema import ConfigError
@@ -33,6 +34,7 @@ def check_flight(cfg: FlightConfig, controller_tables: set[str], gravity_m_s2: f
     _vehicles(cfg, file)
     _formation(cfg, file)
     _thrust(cfg, file, controller_tables, gravity_m_s2)
+    check_hover(cfg, file, controller_tables, gravity_m_s2)
     _geofence(cfg, file)
     _supervisor_and_mocap(cfg, file)
     _bus(cfg, file)

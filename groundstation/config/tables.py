@@ -65,6 +65,9 @@ class FormationConfig:
     centre_start_m: Vec = _position(doc="formation centre when the traverse starts, world, m")
     slots: dict[str, Vec] = bounded(ge=-10.0, le=10.0, length=3, doc="vehicle -> offset, m")
     min_slot_separation_m: float = bounded(0.1, gt=0.0, le=10.0, doc="closest two slots, m")
+    thrust_margin_m_s2: float = bounded(
+        1.0, ge=0.0, le=20.0, doc="upward acceleration each slot must keep in reserve, m/s^2"
+    )
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,9 @@ def base_text():
     )
 
 
-@pytest.mark.parametrize("name", ["tight_istack", "two_stack", "single"])
+@pytest.mark.parametrize(
+    "name", ["tight_istack", "two_stack", "single", "five_istack", "five_vstack"]
+)
 def test_shipped_configs_load(name):
     cfg = load_config(CONFIG / f"{name}.toml")
     assert cfg.source == (CONFIG / f"{name}.toml").resolve()
@@ -166,6 +168,7 @@ BAD_FILES = {
     "slot_missing": ("formation.slots", "no slot for vehicle 'cf2'"),
     "slots_too_close": ("formation.slots.cf2", "min_slot_separation_m"),
     "separation_trips_formation": ("supervisor.separation", "inside the ellipsoid"),
+    "stack_too_tight": ("formation.slots.cf5", "to hover under the downwash above it"),
     "centre_infinite": ("formation.centre_start_m[0]", "inf"),
     "speed_nan": ("trajectory.speed_m_s", "NaN"),
     "override_unknown_vehicle": ("trajectory.traverse_override.cf9", "no such vehicle"),
