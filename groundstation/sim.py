@@ -28,7 +28,7 @@ from groundstation import compose, metrics
 from groundstation.control.reference import ReferenceTable
 from groundstation.flight_meta import flight_meta_of
 from groundstation.loop import estimator
-from groundstation.loop.link_guard import GuardSettings, LinkGuard, Sent
+from groundstation.loop.link_guard import GRAVITY_M_S2, GuardSettings, LinkGuard, Sent
 from groundstation.loop.radio_loop import PhaseView, RadioLoop
 from groundstation.loop.ticker import Ticker
 from groundstation.loop.vehicle_loop import Observation, VehicleLoop
@@ -127,9 +127,11 @@ def simulate(
         period = 1.0 / config.radios[r].command_rate_hz
         on = config.vehicles_on(r)
         floors = {v: config.vehicles[v].pad_m[2] for v in on}
+        weights = {v: config.vehicles[v].mass_kg * GRAVITY_M_S2 for v in on}
         settings = GuardSettings(failsafe=config.supervisor.failsafe)
         radios[r] = _Radio(r, period, RadioLoop({v: team[v].loop for v in on}),
                            Ticker(period, 0.0), LinkGuard(on, settings, floors, 0.0,
+                                                          weights_n=weights,
                                                           assume_thrusting=False,
                                                           leave_xy={v: team[v].loop.leave_xy
                                                                     for v in on}))  # fmt: skip

@@ -12,7 +12,11 @@ The link process owns what must survive a controller crash. Per vehicle, every l
   ``takeover_s`` in the air (a stall):
   a guided descent (:func:`guided_command`): thrust from the vehicle's last commanded hover
   thrust (which includes the downwash and L1 compensation it was flying with), shaped by the
-  motion-capture state; at its height it first moves sideways by its ``leave_xy`` (out of
+  motion-capture state with an integral on the height error (so a hover thrust that was
+  wrong is corrected instead of held: one 1.8 x the weight lifted a vehicle to 3.7 m in a
+  dry-run), never above ``free_hover_max`` of the weight with nobody above it (no downwash
+  to carry), and never held above 0.6 of the weight when the height says less; at its
+  height it first moves sideways by its ``leave_xy`` (out of
   the stack, tilting at most ``max_tilt_rad``), then holds until the column below it is
   clear, then sinks at ``sink_m_s`` to the floor, then cuts. Latched until the vehicle is
   down, whatever the phase (a disarm never cuts a vehicle the guard is still landing);
@@ -53,6 +57,11 @@ class GuardSettings:
     state_stale_s: float = 0.05  # a state older than this is no guide [s]
     kp_z: float = 6.0  # [1/s^2]
     kv_z: float = 4.0  # [1/s]
+    ki_z: float = 4.0  # integral of the height error [1/s^3]: (s + 2)(s^2 + 2 s + 2) with kp, kv
+    trim_max_m_s2: float = 6.0  # bound of that integral's acceleration [m/s^2]
+    hover_band: tuple[float, float] = (0.8, 2.0)  # accepted hover thrust / weight
+    free_hover_max: float = 1.2  # hover thrust / weight with nobody above (no downwash)
+    above_radius_m: float = 0.3  # a vehicle above closer than this horizontally blows on it
     k_level: float = 6.0  # body-rate command per radian of tilt [1/s]
     max_rate_rad_s: float = 3.0
     thrust_band: tuple[float, float] = (0.6, 1.3)  # thrust bounds / hover thrust
@@ -85,6 +94,7 @@ class VehicleGuard:
     latched: str = ""  # "" | "cut" | "takeover"
     takeover_t0_s: float = math.nan
     z_ref_m: float = math.nan
+    trim_m_s2: float = 0.0  # the height integral's acceleration [m/s^2]
     blind_since_s: float = math.nan
     ref_t_s: float = math.nan
     xy_ref: tuple[float, float] | None = None  # where the sideways move goes [m]
@@ -125,17 +135,30 @@ def guided_command(
     hover_n: float,
     s: GuardSettings,
     xy_ref=None,
+    trim_m_s2: float = 0.0,
+    weight_n: float = math.inf,
 ) -> tuple[float, tuple[float, float, float]]:
     """Thrust [N] and body rates holding ``z_ref_m`` (and sinking at ``vz_ref_m_s``) from the
-    10-state ``x`` [p, v, q xyzw] around the hover thrust ``hover_n``; level attitude, or
-    tilted towards ``xy_ref`` [m] when given."""
+    10-state ``x`` [p, v, q xyzw] around the hover thrust ``hover_n``, plus ``trim_m_s2`` of
+    the height integral; level attitude, or tilted towards ``xy_ref`` [m] when given. The
+    thrust stays within ``thrust_band`` of the hover thrust, its floor taken of the weight
+    ``weight_n`` [N] when that is less (a hover thrust believed too high still descends)."""
     qx, qy, qz, qw = x[6:10]
     cos_tilt = max(1.0 - 2.0 * (qx * qx + qy * qy), 0.5)  # body z . world z
-    a_z = s.kp_z * (z_ref_m - x[2]) + s.kv_z * (vz_ref_m_s - x[5])
+    a_z = s.kp_z * (z_ref_m - x[2]) + s.kv_z * (vz_ref_m_s - x[5]) + trim_m_s2
     lo, hi = s.thrust_band
-    thrust = hover_n * min(max((1.0 + a_z / GRAVITY_M_S2) / cos_tilt, lo), hi)
+    demand = hover_n * (1.0 + a_z / GRAVITY_M_S2) / cos_tilt
+    thrust = min(max(demand, lo * min(hover_n, weight_n)), hi * hover_n)
     roll, pitch = tilt_towards(x, xy_ref, s) if xy_ref is not None else (0.0, 0.0)
     return thrust, level_rates(x[6:10], s.k_level, s.max_rate_rad_s, roll, pitch)
+
+
+def nobody_above(x: np.ndarray, others: list[np.ndarray], radius_m: float) -> bool:
+    """No other vehicle above ``x`` within ``radius_m`` horizontally (no downwash on it)."""
+    for o in others:
+        if o[2] > x[2] and math.hypot(o[0] - x[0], o[1] - x[1]) < radius_m:
+            return False
+    return True
 
 
 def column_clear(x: np.ndarray, others: list[np.ndarray], radius_m: float) -> bool:
@@ -168,6 +191,7 @@ class LinkGuard:
         self.floors = dict(floors)
         self.leave_xy = {v: tuple(map(float, d)) for v, d in (leave_xy or {}).items()}
         weights = weights_n or {}
+        self.weights = dict(weights)
         self.vehicles = {
             v: VehicleGuard(last_command_s=now_s, hover_thrust_n=weights.get(v, math.nan),
                             thrusting=assume_thrusting)
@@ -188,13 +212,18 @@ class LinkGuard:
         mode: str = "track",
     ) -> None:
         """The controller's newest command for ``vehicle`` arrived at ``now_s`` (a ``stale``
-        one carries no thrust of the vehicle's: what it flew before stands)."""
+        one carries no thrust of the vehicle's: what it flew before stands). A hover thrust
+        outside ``hover_band`` of the vehicle's weight is taken at the band's edge."""
         g = self.vehicles[vehicle]
         g.last_command_s = now_s
         if mode == "stale":
             return
         g.thrusting = thrust_n > 0.0
         if math.isfinite(hover_thrust_n) and hover_thrust_n > 0.0:
+            weight = self.weights.get(vehicle, math.nan)
+            if math.isfinite(weight):
+                lo, hi = self.settings.hover_band
+                hover_thrust_n = min(max(hover_thrust_n, lo * weight), hi * weight)
             g.hover_thrust_n = hover_thrust_n
 
     def decide(
@@ -217,7 +246,7 @@ class LinkGuard:
             return self._takeover(g, vehicle, now_s, own, others)  # down first, then disarm
         if phase not in AIRBORNE:
             g.latched, g.takeover_t0_s, g.blind_since_s = "", math.nan, math.nan
-            g.xy_ref, g.left = None, False
+            g.xy_ref, g.left, g.trim_m_s2 = None, False, 0.0
             return Sent(0.0, ZERO_RATES, "ok", "zero") if command is None else command
         cut = action == "cut" or (action is None and s.failsafe == "cut")
         if cut or (command is not None and command.mode == "cut"):
@@ -257,6 +286,9 @@ class LinkGuard:
         hover = g.hover_thrust_n
         if not math.isfinite(hover):
             return self._cut(g, "no hover thrust known: cut")
+        weight = self.weights.get(vehicle, math.inf)
+        if own is not None and nobody_above(own[1], others, s.above_radius_m):
+            hover = min(hover, s.free_hover_max * weight)  # no downwash to carry
         if now_s - g.takeover_t0_s > s.done_grace_s:
             return self._cut(g, "guided descent timed out: cut")
         if own is None or now_s - own[0] > s.state_stale_s:
@@ -286,7 +318,11 @@ class LinkGuard:
         sink = 0.0
         if g.left and column_clear(x, others, s.column_radius_m):
             sink = -s.sink_m_s
-            # never more than MAX_LEAD_M below the vehicle: no wind-up when it is held up
-            g.z_ref_m = max(g.z_ref_m + sink * dt, float(x[2]) - MAX_LEAD_M, floor - 0.05)
-        thrust, rates = guided_command(x, g.z_ref_m, sink, hover, s, g.xy_ref)
+            # never more than MAX_LEAD_M below the vehicle: no wind-up when it is held up; but
+            # never raised either: a vehicle rising above its reference is pulled back down
+            lead = min(float(x[2]) - MAX_LEAD_M, g.z_ref_m)
+            g.z_ref_m = max(g.z_ref_m + sink * dt, lead, floor - 0.05)
+        trim = g.trim_m_s2 + s.ki_z * (g.z_ref_m - float(x[2])) * dt
+        g.trim_m_s2 = min(max(trim, -s.trim_max_m_s2), s.trim_max_m_s2)
+        thrust, rates = guided_command(x, g.z_ref_m, sink, hover, s, g.xy_ref, g.trim_m_s2, weight)
         return Sent(thrust, rates, "failsafe", "takeover")

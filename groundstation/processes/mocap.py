@@ -106,7 +106,7 @@ def main(ctx: ProcessContext) -> None:
     try:
         frames = None
         if cfg.mocap.source == "mock":  # the plant's frames, read for the mock source
-            frames = ctx.bus.subscriber(topics.exact("frame"), expect=MocapFrame)
+            frames = ctx.bus.subscriber(topics.exact("frame"), latest=True, expect=MocapFrame)
         edge = registry.EdgeContext(ctx.bus, ctx.pub, ctx.clock, ctx.args.ipc_dir, frames)
         source = registry.mocap_source(cfg, edge)
     except MocapError as exc:  # one line naming the system and host, no traceback

@@ -174,8 +174,11 @@ def test_replayed_and_out_of_order_frames_are_dropped_within_an_incarnation(bus)
         (old, 6, 7), (old, 7, 8),  # the old incarnation replayed, then its next frame
     ]:  # fmt: skip
         send(incarnation, counter, seq)
-    got = until(lambda: sub.drain() or None)
-    got += [g for _ in range(20) for g in sub.drain() if time.sleep(0.005) is None]
+    got, deadline = [], time.monotonic() + 10.0
+    start = sub.counts.received
+    while sub.counts.received - start < 8 and time.monotonic() < deadline:  # each one judged
+        got += sub.drain()
+        time.sleep(0.005)
     assert [g.seq for g in got] == [1, 2, 5, 6, 8]
     assert sub.counts.replayed == 3 and sub.counts.dropped == 3
     assert "after" in sub.counts.last_reason
@@ -200,3 +203,32 @@ def test_a_latest_value_subscriber_keeps_the_newest_valid_frame(bus):
     assert got.position_m[2] == 0.5 and sub.counts.replayed == 1  # not a replay
     pub.publish(state(seq=3, z=2.5))
     assert until(lambda: sub.recv(timeout_ms=10)).position_m[2] == 2.5
+
+
+def frame(t_s, seq, z=1.0):
+    return m.MocapFrame(
+        t_s=t_s, seq=seq, bodies=("cf1",), positions_m=(0.0, 0.0, z),
+        quaternions_xyzw=(0.0, 0.0, 0.0, 1.0),
+    )  # fmt: skip
+
+
+def test_the_mock_mocap_source_hands_over_the_newest_frame_and_counts_the_skipped(bus):
+    """As the libmotioncapture source does: a backlog of frames becomes one current frame (a
+    starved mocap process must not publish its queue as a burst of states)."""
+    from drivers.mocap.mock_source import MockMocapSource
+
+    pub = bus.publisher()
+    sub = bus.subscriber(topics.exact("frame"), latest=True, expect=m.MocapFrame)
+    wait_joined(pub, sub, frame(0.0, 0))
+    source = MockMocapSource(sub)
+    for i in range(1, 4):
+        pub.publish(frame(1.0 + i / 120.0, i, z=float(i)))
+    time.sleep(0.1)
+    assert source.wait_for_next_frame(0.1)
+    assert source.frame_time_s == pytest.approx(1.0 + 3 / 120.0)
+    assert source.rigid_bodies["cf1"].position[2] == 3.0
+    assert (source.frames_total, source.skipped) == (3, 2)
+    assert not source.wait_for_next_frame(0.02)
+    pub.publish(frame(1.1, 4))
+    assert source.wait_for_next_frame(0.5)
+    assert (source.frames_total, source.skipped) == (4, 2)

@@ -178,11 +178,11 @@ def test_loop_does_not_solve_without_a_fresh_own_state(loop):
 
 def test_guard_takes_a_vehicle_whose_loop_has_no_state_at_once():
     g = guard()
-    g.command_arrived("cf1", 0.99, 0.45, 0.45)
+    g.command_arrived("cf1", 0.99, 0.38, 0.38)
     g.command_arrived("cf1", 1.0, 0.0, 0.0, "stale")
     stale = Sent(0.0, (0.0, 0.0, 0.0), "failsafe", "stale")
     out = g.decide("cf1", 1.0, stale, (0.9, obs().x), [], "trajectory", "ok")
-    assert out.mode == "blind" and out.thrust_n == pytest.approx(0.92 * 0.45)
+    assert out.mode == "blind" and out.thrust_n == pytest.approx(0.92 * 0.38)
     assert g.vehicles["cf1"].latched == "takeover"
 
 
@@ -229,12 +229,12 @@ def test_guard_forwards_and_cuts_on_the_supervisor_or_the_controller():
 
 def test_guard_takes_over_a_lost_controller_holds_until_the_column_is_clear_then_lands():
     g = guard()
-    g.command_arrived("cf1", 1.0, 0.45, 0.45)
+    g.command_arrived("cf1", 1.0, 0.38, 0.38)
     g.controller_lost()
     x = obs(z=1.0).x
     below = np.array([0.05, 0.0, 0.8, 0, 0, 0, *LEVEL])
     first = g.decide("cf1", 1.001, None, (1.0, x), [below], "trajectory", "ok")
-    assert first.mode == "takeover" and first.thrust_n == pytest.approx(0.45, rel=0.01)
+    assert first.mode == "takeover" and first.thrust_n == pytest.approx(0.38, rel=0.01)
     z_ref = g.vehicles["cf1"].z_ref_m
     g.decide("cf1", 1.5, None, (1.5, x), [below], "trajectory", "ok")
     assert g.vehicles["cf1"].z_ref_m == pytest.approx(z_ref), "holds while a vehicle is below"
@@ -302,13 +302,26 @@ def test_guard_leaves_the_stack_sideways_before_descending_and_lands_through_a_d
 
 def test_blind_a_vehicle_above_another_holds_instead_of_sinking_onto_it():
     g = guard()
-    for v in ("cf1", "cf2"):
-        g.command_arrived(v, 1.0, 0.4, 0.4)
+    for v, hover in (("cf1", 0.38), ("cf2", 0.5)):
+        g.command_arrived(v, 1.0, hover, hover)
     above, below = obs(z=1.0, t_s=0.9).x, obs(z=0.8, t_s=0.9).x
     top = g.decide("cf1", 1.2, None, (0.9, above), [below], "trajectory", "ok")
     bottom = g.decide("cf2", 1.2, None, (0.9, below), [above], "trajectory", "ok")
     assert top.mode == bottom.mode == "blind"
-    assert top.thrust_n == pytest.approx(0.4) and bottom.thrust_n == pytest.approx(0.92 * 0.4)
+    assert top.thrust_n == pytest.approx(0.38) and bottom.thrust_n == pytest.approx(0.92 * 0.5)
+
+
+def test_the_guard_trusts_no_hover_thrust_beyond_the_weight_without_a_vehicle_above():
+    """Downwash needs a vehicle above: without one the guard flies at most free_hover_max of
+    the weight, and any hover thrust is held within hover_band of the weight."""
+    g, s = guard(), GuardSettings()
+    g.command_arrived("cf1", 1.0, 0.6, 0.6)
+    alone = g.decide("cf1", 1.2, None, (0.9, obs().x), [], "trajectory", "ok")
+    assert alone.thrust_n == pytest.approx(0.92 * s.free_hover_max * 0.33)
+    g.command_arrived("cf2", 1.0, 5.0, 0.6)
+    assert g.vehicles["cf2"].hover_thrust_n == pytest.approx(s.hover_band[1] * 0.33)
+    g.command_arrived("cf2", 1.0, 0.01, 0.6)
+    assert g.vehicles["cf2"].hover_thrust_n == pytest.approx(s.hover_band[0] * 0.33)
 
 
 def test_a_resting_vehicle_lifts_off_gently(loop):
@@ -322,3 +335,39 @@ def test_a_resting_vehicle_lifts_off_gently(loop):
     assert later.thrust_n == pytest.approx(1.5 * 0.034 * 9.81), "the limit ramps up"
     flying = lp.tick(10.3, obs(z=0.2, t_s=10.3), [], "takeoff", 9.0, True, "ok")
     assert flying.thrust_n == pytest.approx(0.62)
+
+
+@pytest.mark.parametrize(
+    "believed, needed, above",
+    [(1.82, 1.0, False), (1.0, 1.3, True), (1.73, 1.73, True), (0.5, 1.0, False)],
+    ids=["believed-too-high", "believed-too-low", "bottom-of-a-tight-stack", "below-the-band"],
+)
+def test_a_guided_descent_lands_whatever_hover_thrust_it_was_left(believed, needed, above):
+    """The guard flies the hover thrust its controller last sent, which can be wrong: one of
+    1.82 x the weight at lift-off, under the band floor of 0.6 x that hover thrust, lifted a
+    vehicle to 3.75 m in a dry-run before the geofence cut it. A vertical point mass needing
+    ``needed`` x its weight (downwash from a vehicle 0.4 m above when ``above``) is taken
+    over 0.2 m up and rising at 0.3 m/s: it lands and is cut on the floor, never more than
+    0.3 m above where it was taken over, touching down below 1.2 m/s (cut within 5 cm of the
+    floor, it falls the rest)."""
+    mass, dt = 0.034, 0.0025
+    weight = mass * 9.81
+    g = LinkGuard(["cf1"], GuardSettings(takeover_s=0.1), {"cf1": 0.0}, 0.0, {"cf1": weight})
+    g.command_arrived("cf1", 1.0, believed * weight, 0.4)
+    g.controller_lost()
+    z, vz, t, top, touchdown = 0.2, 0.3, 1.0, 0.2, None
+    for _ in range(int(45.0 / dt)):
+        others = [obs(z=z + 0.4).x] if above else []
+        out = g.decide("cf1", t, None, (t, obs(z=z, vz=vz, t_s=t).x), others, "trajectory", "ok")
+        if out.mode == "cut":
+            break
+        vz += (out.thrust_n - needed * weight) / mass * dt
+        z += vz * dt
+        if z <= 0.0:
+            touchdown = vz if touchdown is None else touchdown
+            z, vz = 0.0, max(vz, 0.0)
+        top, t = max(top, z), t + dt
+    assert out.mode == "cut" and z <= 0.05, "cut on the floor (within on_floor's 5 cm)"
+    assert top < 0.5
+    fall = math.sqrt(vz * vz + 2.0 * 9.81 * z)
+    assert (fall if touchdown is None else -touchdown) < 1.2, "touches down below 1.2 m/s"

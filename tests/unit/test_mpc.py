@@ -44,7 +44,8 @@ def fly(ctrl, x, target, seconds, dt=0.0025):
 
 
 def test_one_metre_step_settles_within_5cm_in_under_1p5s():
-    log = fly(make(), HOVER.copy(), np.r_[1.0, 0.0, 1.0], 2.5)
+    # every solve appears to take 0.1 ms: a loaded machine's stall is no late solve here
+    log = fly(make(clock=StepClock(1e-4)), HOVER.copy(), np.r_[1.0, 0.0, 1.0], 2.5)
     err = np.array([np.linalg.norm(x[POS] - [1.0, 0.0, 1.0]) for _, x, _ in log])
     times = np.array([t for t, _, _ in log])
     outside = times[err > 0.05]
