@@ -26,7 +26,10 @@ EventKind = Literal[
     "emergency_stop",  # emergency stop (request or its watchdog): locked, reboot required
     "es_watchdog_armed",  # the first emergency-stop watchdog notification arrived
     "param_set",  # a firmware parameter the plant models was written (flight mode)
-    "not_modelled",  # a command the plant receives but does not model (high-level land, ...)
+    "not_modelled",  # a command the plant receives but does not model (high-level take-off, ...)
+    "high_level_land",  # the onboard high-level commander planned a landing
+    "high_level_stop",  # its landing is over (or it was stopped): motors off
+    "high_level_refused",  # a high-level command it refused (no position estimate, ...)
 ]
 
 

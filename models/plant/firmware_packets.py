@@ -12,10 +12,10 @@ one vehicle's rows of the plant arrays (layout Z and U) between physics steps:
 - an emergency stop (supervisor port or localization port) locks the vehicle; a watchdog
   notification restarts the emergency-stop watchdog (and arms it, the first time);
 - the generic commander's stop setpoint stops the motors;
-- external poses, the setpoint-stop notification and the high-level commander are received
-  but not modelled (the plant has no onboard estimator or planner): a high-level land is
-  reported as such and the vehicle keeps its last low-level setpoint (the commander
-  watchdog then levels it and stops its motors).
+- external poses feed the onboard estimate, and the high-level commander's packets (the
+  setpoint-stop notification, land, stop) act on it (models.plant.firmware_hl, which the
+  plant runs at 100 Hz between physics steps); a legacy or generic setpoint takes the vehicle
+  back (CRTP priority). Its other commands are reported as not modelled.
 
 A packet is a :class:`~models.plant.firmware_wire.CrtpPacket`, or the payload of a legacy
 setpoint (``bytes``, or any object ``bytes()`` turns into one).
@@ -32,6 +32,7 @@ import numpy as np
 from models.plant import firmware_wire as wire
 from models.plant.events import PlantEvent
 from models.plant.firmware import receive_rpyt
+from models.plant.firmware_hl import HighLevelCommander
 from models.plant.firmware_toc import ANGLE, PARAM_ID
 from models.plant.layout import U, Z
 from models.plant.settings import FirmwareSettings
@@ -44,7 +45,6 @@ _U_WARNED = U.index("lock_warned")
 _Z_LOCKED, _Z_ESTOP, _Z_ES_WD = Z.index("locked"), Z.index("estop"), Z.index("es_wd")
 _Z_ANGLE = Z["angle_mode"]
 _STAB_AXES = {"flightmode.stabModeRoll": 0, "flightmode.stabModePitch": 1}
-_QUIET = (wire.ExtPose, wire.NotifySetpointStop)
 
 
 def boot_firmware_row(z_row: np.ndarray, params: Mapping[str, float]) -> None:
@@ -71,14 +71,21 @@ class FirmwarePackets:
 
     def __init__(self, settings: FirmwareSettings) -> None:
         self.settings = settings
+        self.high_level = HighLevelCommander(settings)
 
     def apply(
-        self, name: str, packet: Packet, z_row: np.ndarray, u_row: np.ndarray, t_s: float
+        self,
+        name: str,
+        packet: Packet,
+        z_row: np.ndarray,
+        u_row: np.ndarray,
+        h_row: np.ndarray,
+        t_s: float,
     ) -> list[PlantEvent]:
         """Apply one packet for vehicle ``name`` at plant time t_s [s]; its events."""
         got = decode_packet(packet)
         if isinstance(got, wire.Rpyt):
-            return self._setpoint(name, got, z_row, u_row, t_s)
+            return self._setpoint(name, got, z_row, u_row, h_row, t_s)
         if isinstance(got, wire.ParamWrite):
             return self._param(name, got, z_row, t_s)
         if isinstance(got, wire.EmergencyStop):
@@ -89,24 +96,35 @@ class FirmwarePackets:
             detail = f"emergency-stop watchdog armed: {self.settings.emergency_stop_watchdog_s} s"
             return [PlantEvent(t_s, name, "es_watchdog_armed", detail)] if first else []
         if isinstance(got, wire.StopSetpoint):
+            self.high_level.low_level_setpoint(h_row)
             u_row[_U_PACKET] = (1.0, 0.0, 0.0, 0.0, 0.0)
             return []
-        if isinstance(got, wire.HighLevelLand):
-            detail = (
-                f"high-level land to {got.height_m:.2f} m in {got.duration_s:.1f} s is not "
-                "modelled: the vehicle keeps its last setpoint until the commander watchdog"
-            )
-            return [PlantEvent(t_s, name, "not_modelled", detail)]
-        if isinstance(got, _QUIET):
+        return self._high_level(name, got, z_row, h_row, t_s)
+
+    def _high_level(self, name, got: wire.Decoded, z_row, h_row, t_s) -> list[PlantEvent]:
+        hl = self.high_level
+        if isinstance(got, wire.ExtPose):
+            hl.pose(h_row, got.position_m, t_s)
             return []
+        if isinstance(got, wire.NotifySetpointStop):
+            hl.notify_setpoint_stop(h_row)
+            return []
+        if isinstance(got, wire.HighLevelLand):
+            return hl.land(name, h_row, z_row, got, t_s)
+        if isinstance(got, wire.HighLevelStop):
+            return hl.stop(name, h_row, got.group_mask, t_s)
+        if isinstance(got, wire.HighLevelOther):
+            detail = f"high-level command {got.command} is not modelled: ignored"
+            return [PlantEvent(t_s, name, "not_modelled", detail)]
         if isinstance(got, wire.Undecoded) and got.reason != "not modelled":
             detail = f"port {got.port} channel {got.channel}: {got.reason}"
             return [PlantEvent(t_s, name, "bad_command", detail)]
         return []
 
-    def _setpoint(self, name, values, z_row, u_row, t_s) -> list[PlantEvent]:
+    def _setpoint(self, name, values, z_row, u_row, h_row, t_s) -> list[PlantEvent]:
         if z_row[_Z_ESTOP]:
             return []
+        self.high_level.low_level_setpoint(h_row)
         got = receive_rpyt(values, self.settings)
         if isinstance(got, str):
             kind = "nan_command" if got.startswith("non-finite") else "bad_command"

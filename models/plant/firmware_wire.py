@@ -12,8 +12,10 @@ ground's encoder:
   ``float x, y, z, qx, qy, qz, qw`` (crtp_localization_service.c);
 - port 7 (COMMANDER_GENERIC): channel 0 type 0 is the stop setpoint; channel 1 (meta) type 0
   ``notify setpoint stop`` with ``uint32_t remainValidMillisecs`` (crtp_commander_generic.c);
-- port 8 (SETPOINT_HL): command 8 ``land`` with ``uint8_t groupMask; float height; float yaw;
-  bool useCurrentYaw; float duration`` (crtp_commander_high_level.c);
+- port 8 (SETPOINT_HL): command 8 ``land`` (struct data_land_2: ``uint8_t groupMask; float
+  height; float yaw; bool useCurrentYaw; float duration``) and command 3 ``stop`` (struct
+  data_stop: ``uint8_t groupMask``), crtp_commander_high_level.c; its other commands are
+  read as not modelled;
 - port 9 (SUPERVISOR) channel 1: command 0x03 emergency stop, 0x04 emergency-stop watchdog
   (crtp_supervisor.c, protocol 12).
 
@@ -101,10 +103,28 @@ class StopSetpoint:
 
 @dataclass(frozen=True)
 class HighLevelLand:
-    """A high-level land: target height [m] over ``duration_s``."""
+    """A high-level land: to height [m, absolute] over ``duration_s``, turning to ``yaw_rad``
+    unless ``use_current_yaw``; for the vehicles of ``group_mask`` (0: all)."""
 
     height_m: float
     duration_s: float
+    yaw_rad: float
+    use_current_yaw: bool
+    group_mask: int
+
+
+@dataclass(frozen=True)
+class HighLevelStop:
+    """A high-level stop: the planner stops (motors off), for ``group_mask`` (0: all)."""
+
+    group_mask: int
+
+
+@dataclass(frozen=True)
+class HighLevelOther:
+    """A high-level command this firmware model does not fly (take-off, go-to, ...)."""
+
+    command: int
 
 
 @dataclass(frozen=True)
@@ -118,13 +138,14 @@ class Undecoded:
 
 Decoded = (
     Rpyt | ParamWrite | EmergencyStop | EmergencyStopWatchdog | ExtPose | NotifySetpointStop
-    | StopSetpoint | HighLevelLand | Undecoded
+    | StopSetpoint | HighLevelLand | HighLevelStop | HighLevelOther | Undecoded
 )  # fmt: skip
 
 _RPYT = struct.Struct("<fffH")
 _POS = struct.Struct("<fff")
 _POSE = struct.Struct("<fffffff")
 _LAND = struct.Struct("<BffBf")
+_HL_LAND, _HL_STOP = 8, 3
 
 
 def decode_rpyt(payload: bytes) -> Rpyt:
@@ -149,9 +170,8 @@ def decode(packet: CrtpPacket) -> Decoded:
             return _localization(data)
         if port == PORT_COMMANDER_GENERIC:
             return _generic(ch, data)
-        if port == PORT_SETPOINT_HL and data[:1] == b"\x08":
-            _, height, _, _, duration = _LAND.unpack(data[1 : 1 + _LAND.size])
-            return HighLevelLand(height, duration)
+        if port == PORT_SETPOINT_HL:
+            return _high_level(data)
         if port == PORT_SUPERVISOR and ch == 1 and data[:1] in (b"\x03", b"\x04"):
             kind = EmergencyStop if data[0] == 3 else EmergencyStopWatchdog
             return kind("supervisor")
@@ -179,6 +199,16 @@ def _localization(data: bytes) -> Decoded:
         v = _POSE.unpack(data[1 : 1 + _POSE.size])
         return ExtPose(tuple(v[:3]), tuple(v[3:]))
     return Undecoded(PORT_LOCALIZATION, 1, f"generic type {kind} not modelled")
+
+
+def _high_level(data: bytes) -> Decoded:
+    command = data[0]
+    if command == _HL_LAND:
+        mask, height, yaw, current, duration = _LAND.unpack(data[1 : 1 + _LAND.size])
+        return HighLevelLand(height, duration, yaw, bool(current), mask)
+    if command == _HL_STOP:
+        return HighLevelStop(data[1])
+    return HighLevelOther(command)
 
 
 def _generic(ch: int, data: bytes) -> Decoded:

@@ -8,7 +8,8 @@ The compiled step works on three arrays with one row per vehicle (numpy shape (N
   interaction wrench of user models (world frame); a scalar ``tick`` input (1 on steps where
   the onboard controller runs) goes beside it;
 - the aerodynamic output A of the compiled interaction models: force, torque (world frame)
-  and the distance to the nearest other vehicle.
+  and the distance to the nearest other vehicle;
+- the onboard high-level commander's state H (models.plant.firmware_hl), numpy side only.
 """
 
 from __future__ import annotations
@@ -74,6 +75,20 @@ A = Layout(
     ("force", 3),  # compiled interaction force [N], world
     ("torque", 3),  # compiled interaction torque [N m], world
     ("nearest", 1),  # distance to the nearest other vehicle's centre [m]
+)
+
+H = Layout(
+    ("relaxed", 1),  # 1 after a setpoint-stop notification: high-level setpoints win
+    ("landing", 1),  # 1 while the planner flies a landing (TRAJECTORY_STATE_LANDING)
+    ("start", 3),  # where the landing starts [m, world]
+    ("end_z", 1),  # the height it ends at [m]
+    ("t0", 1),  # plant time it started [s]
+    ("duration", 1),  # [s]
+    ("yaw0", 1),  # yaw at its start [rad]
+    ("yaw1", 1),  # yaw at its end [rad]
+    ("integral", 3),  # the position controller's velocity-error integrals [m, world]
+    ("pose", 3),  # the newest external position [m, world]
+    ("pose_t", 1),  # plant time it arrived [s]; nan: none yet
 )
 
 GUST_CHANNELS = 3  # per ordered pair: axial factor, lateral x, lateral y (unit variance)

@@ -9,7 +9,9 @@ packets a vehicle's firmware receives: legacy setpoints, parameter writes, emerg
 ...; models.plant.firmware_wire decodes them) arrive at the state's time (the shell applies
 radio latency by stepping to the delivery time first);
 the onboard controller runs every physics_rate / rate_controller.rate_hz steps, the
-interaction forces are evaluated every physics_rate / aero_rate_hz steps and held.
+onboard high-level commander (models.plant.firmware_hl) every physics_rate / 100 steps while
+it has priority, the interaction forces are evaluated every physics_rate / aero_rate_hz
+steps and held.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ from models.params import Environment
 from models.plant.compiled import BoundFunction, build_aero, build_physics, resolve_backend
 from models.plant.events import PlantEvent, collision_events, state_change_events
 from models.plant.firmware import COUNTS_FULL_SCALE, hover_ratio
+from models.plant.firmware_hl import RATE_HZ as HL_RATE_HZ
+from models.plant.firmware_hl import boot_row as boot_hl_row
 from models.plant.firmware_packets import FirmwarePackets, Packet, boot_firmware_row
 from models.plant.firmware_toc import rate_mode_params
 from models.plant.interactions import (
@@ -41,6 +45,7 @@ from models.plant.layout import (
     MODE_OFF,
     MODE_RATE,
     A,
+    H,
     U,
     Z,
 )
@@ -51,6 +56,7 @@ from models.rotation import quat_from_yaw_np, rotation_np
 from models.state import POS, QUAT, VEL
 
 _U_FRESH = U.index("fresh")
+_H_RELAXED = H.index("relaxed")
 _BOOT_AGE_S = 1e6  # "no setpoint ever": the watchdog has long expired at boot
 _MODE_NAMES = {MODE_OFF: "off", MODE_RATE: "rate", MODE_LEVEL: "level", MODE_LOCKED: "locked"}
 __all__ = ["Plant", "PlantState"]
@@ -91,6 +97,7 @@ class Plant:
             settings.physics_rate_hz, settings.firmware.rate_controller.rate_hz
         )
         self.aero_every = _ratio(settings.physics_rate_hz, settings.aero_rate_hz)
+        self.hl_every = max(round(settings.physics_rate_hz / HL_RATE_HZ), 1)
         self._firmware = FirmwarePackets(settings.firmware)
         for v in vehicles:
             if settings.floor.enabled and v.initial_position_m[2] < settings.floor.height_m:
@@ -133,6 +140,7 @@ class Plant:
         self._z = self._work[seg["z"]].reshape(n, Z.width)
         self._u = self._work[seg["u"]].reshape(n, U.width)
         self._a = self._work[seg["aero"]].reshape(n, A.width)
+        self._h = self._work[seg["hl"]].reshape(n, H.width)
         self._g = self._work[seg["gusts"]]
         self._last: PlantState | None = None  # the state whose content _work holds
         self._z_next = np.zeros((n, Z.width))
@@ -203,6 +211,9 @@ class Plant:
         rng = np.random.Generator(np.random.PCG64(self.settings.seed))
         data = np.zeros(segments(n)["all"].stop)
         data[segments(n)["z"]] = z.ravel()
+        h = data[segments(n)["hl"]].reshape(n, H.width)
+        for row in h:
+            boot_hl_row(row)
         return PlantState(0, 0.0, n, frozen(data), rng.bit_generator.state, frozenset())
 
     def true_states(self, state: PlantState) -> np.ndarray:
@@ -263,16 +274,20 @@ class Plant:
         self._deliver(packets, state.t_s, events)
         collisions = state.collisions
         u_fresh, tick, flagged = self._u[:, _U_FRESH], self._tick, self._flagged
+        relaxed = self._h[:, _H_RELAXED]
         for k in range(steps):
             index = state.step + k
             if index % self.aero_every == 0:
                 collisions = self._aero_tick(rng, index * self.dt, collisions, events)
+            hl = index % self.hl_every == 0 and relaxed.any()
+            if hl:
+                self._high_level_tick(index * self.dt, events)
             tick[0] = 1.0 if index % self.ctrl_every == 0 else 0.0
             self._physics.call()
             if flagged[0]:
                 self._report((index + 1) * self.dt, events)
             self._z[:] = self._z_next
-            if k == 0:
+            if k == 0 or hl:
                 u_fresh[:] = 0.0
         step = state.step + steps
         rng_state = rng.bit_generator.state if self._drew else state.rng
@@ -282,6 +297,12 @@ class Plant:
         self._last = new
         return new, events
 
+    def _high_level_tick(self, t_s: float, events: list) -> None:
+        period = self.hl_every * self.dt
+        for name, i in self.index.items():
+            row = self._h[i]
+            events += self._firmware.high_level.tick(name, row, self._z[i], self._u[i], t_s, period)
+
     def _deliver(self, packets: Mapping, t_s: float, events: list) -> None:
         for name, got in packets.items():
             i = self.index.get(name)
@@ -289,7 +310,9 @@ class Plant:
                 raise KeyError(f"no vehicle named {name!r} in the plant")
             items = got if isinstance(got, list | tuple) else (got,)
             for packet in items:
-                events += self._firmware.apply(name, packet, self._z[i], self._u[i], t_s)
+                events += self._firmware.apply(
+                    name, packet, self._z[i], self._u[i], self._h[i], t_s
+                )
 
     def _aero_tick(self, rng, t_s: float, collisions, events: list):
         if self.settings.turbulence.enabled:

@@ -7,7 +7,7 @@ from functools import cache
 
 import numpy as np
 
-from models.plant.layout import GUST_CHANNELS, A, U, Z
+from models.plant.layout import GUST_CHANNELS, A, H, U, Z
 
 
 @dataclass(frozen=True)
@@ -16,8 +16,9 @@ class PlantState:
 
     ``data`` holds, for n vehicles and in this order, ``z`` (n, layout.Z.width: rigid body,
     rotors, firmware), ``u`` (n, layout.U.width: the pending setpoint and the held user
-    wrench), ``aero`` (n, layout.A.width: the held compiled wrench) and ``gusts`` (n*n*3 pair
-    turbulence); the properties are views. ``rng`` is the random generator's state.
+    wrench), ``aero`` (n, layout.A.width: the held compiled wrench), ``gusts`` (n*n*3 pair
+    turbulence) and ``hl`` (n, layout.H.width: the onboard high-level commanders); the
+    properties are views. ``rng`` is the random generator's state.
     """
 
     step: int
@@ -43,12 +44,17 @@ class PlantState:
     def gusts(self) -> np.ndarray:
         return self.data[segments(self.n)["gusts"]]
 
+    @property
+    def hl(self) -> np.ndarray:
+        return self.data[segments(self.n)["hl"]].reshape(self.n, H.width)
+
 
 @cache
 def segments(n: int) -> dict[str, slice]:
-    """Slices of z, u, aero, gusts (and all) in the data array of n vehicles."""
+    """Slices of z, u, aero, gusts, hl (and all) in the data array of n vehicles."""
     sizes = {"z": n * Z.width, "u": n * U.width, "aero": n * A.width}
     sizes["gusts"] = n * n * GUST_CHANNELS
+    sizes["hl"] = n * H.width
     out, start = {}, 0
     for name, size in sizes.items():
         out[name] = slice(start, start + size)

@@ -85,7 +85,7 @@ def test_the_decoder_reads_the_firmware_structs():
     pose = wire.decode(packet(6, 1, b"\x08" + struct.pack("<7f", 1, 2, 3, 0, 0, 0, 1)))
     assert pose == wire.ExtPose((1.0, 2.0, 3.0), (0.0, 0.0, 0.0, 1.0))
     land = wire.decode(packet(8, 0, struct.pack("<BBff?f", 8, 0, 0.1, 0.0, False, 2.5)))
-    assert land == wire.HighLevelLand(pytest.approx(0.1), 2.5)
+    assert land == wire.HighLevelLand(pytest.approx(0.1), 2.5, 0.0, False, 0)
     assert wire.decode(packet(7, 1, struct.pack("<BI", 0, 100))) == wire.NotifySetpointStop(100)
     assert isinstance(wire.decode(packet(3, 0, b"\x00\x01")), wire.Undecoded)
     with pytest.raises(ValueError):
