@@ -87,7 +87,7 @@ class VehicleSender(threading.Thread):
         if work.handover is not None:
             height_m, duration_s = work.handover
             self.cf.commander.send_notify_setpoint_stop()
-            self.cf.high_level_commander.land(height_m, duration_s)
+            self.cf.high_level_commander.land(height_m, duration_s, yaw=None)  # keep its yaw
 
     def _guarded(self, call, *args) -> bool:
         """Call into cflib; an exception is counted and logged, never raised (this thread

@@ -75,6 +75,13 @@ def _radios(cfg: FlightConfig, file: Path) -> None:
                 f"{len(radio.vehicles)} vehicles x {radio.command_rate_hz:g} Hz = {load:g} "
                 f"packets/s exceeds capacity_packets_s = {radio.capacity_packets_s:g}",
             )
+        if radio.takeover == "high_level_land" and radio.extpose_rate_hz <= 0.0:
+            raise ConfigError(
+                file,
+                f"{key}.extpose_rate_hz",
+                "must be > 0 with takeover = 'high_level_land' (the onboard estimate the "
+                "landing is flown from needs the poses)",
+            )
         scheme = LINK_SCHEME[radio.link]
         if not radio.uri_prefix.startswith(scheme):
             raise ConfigError(

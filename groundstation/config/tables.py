@@ -44,6 +44,10 @@ class RadioConfig:
     USB one, the default) or "fake" (the dry-run's fake dongle, drivers.radio.fake_dongle:
     the same cflib code against emulated vehicles and the mock plant). ``link = "mock"``
     was the bus-level mock link; it is no longer built (use "cflib" with dongle = "fake").
+    ``takeover`` is what the link process does with a vehicle whose controller is lost in
+    the air (groundstation.loop.link_guard): ``guided``, its own guided descent, or
+    ``high_level_land``, the same sideways move and wait, then the landing handed to the
+    vehicle's onboard high-level commander (needs ``extpose_rate_hz`` > 0).
     """
 
     link: Literal["mock", "cflib"] = bounded(doc="cflib: a Crazyradio through cflib")
@@ -55,6 +59,12 @@ class RadioConfig:
     toc_cache_dir: Path | None = bounded(None, doc="cflib TOC cache; none: ~/.cache/...")
     extpose_rate_hz: float = bounded(20.0, ge=0.0, le=500.0, doc="external poses per second")
     emergency_stop_watchdog: bool = bounded(True, doc="feed the firmware's watchdog when armed")
+    takeover: Literal["guided", "high_level_land"] = bounded(
+        "guided", doc="a lost controller's descent: the link flies it, or the firmware lands"
+    )
+    handover_speed_m_s: float = bounded(
+        0.3, gt=0.0, le=1.0, doc="mean descent speed of a high-level landing, m/s"
+    )
 
 
 @dataclass(frozen=True)

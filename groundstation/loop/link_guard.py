@@ -16,6 +16,15 @@ The link process owns what must survive a controller crash. Per vehicle, every l
   the stack, tilting at most ``max_tilt_rad``), then holds until the column below it is
   clear, then sinks at ``sink_m_s`` to the floor, then cuts. Latched until the vehicle is
   down, whatever the phase (a disarm never cuts a vehicle the guard is still landing);
+- **hand over** instead of sinking when the radio's ``takeover`` is ``high_level_land``:
+  once the sideways move is done and the column below is clear, with a fresh state, the
+  vehicle's landing goes to its onboard high-level commander (mode ``handover``: the link
+  sends ``send_notify_setpoint_stop`` then ``land`` to the floor height over the height /
+  ``handover_speed_m_s``, at least ``min_handover_s``), which flies it from the onboard
+  estimate the link's external poses feed and turns the motors off at the end. From then on
+  the guard sends it nothing (a setpoint would take it back), except one emergency stop
+  (mode ``estop``) on a cut by the supervisor or its controller. Stacked vehicles are
+  handed over one by one, lowest first, as their columns clear;
 - **blind** descent while no fresh state exists (mocap or bus loss): level rates, thrust
   ``blind_fraction`` of the hover thrust (the hover thrust itself for a vehicle that was
   last seen above another: it holds rather than sinks onto it), for at most
@@ -46,6 +55,9 @@ class GuardSettings:
 
     takeover_s: float = 0.1  # controller silence (a stall) that starts the guided descent [s]
     failsafe: str = "land"  # "land" or "cut": what no fresh verdict means in the air
+    takeover: str = "guided"  # "guided" or "high_level_land": who flies the descent down
+    handover_speed_m_s: float = 0.3  # mean descent speed of a handed-over landing [m/s]
+    min_handover_s: float = 1.0  # shortest handed-over landing [s]
     sink_m_s: float = 0.25  # guided descent speed [m/s]
     column_radius_m: float = 0.15  # a vehicle closer than this horizontally is in the column
     blind_fraction: float = 0.92  # blind descent thrust / hover thrust
@@ -65,12 +77,15 @@ class GuardSettings:
 
 @dataclass(frozen=True)
 class Sent:
-    """One setpoint to send: thrust [N], body rates [rad/s], status, and the guard's mode."""
+    """One setpoint to send: thrust [N], body rates [rad/s], status, and the guard's mode;
+    mode ``handover`` is no setpoint but the hand-over of ``landing`` (height [m, world],
+    duration [s]) to the onboard high-level commander, mode ``estop`` the emergency stop."""
 
     thrust_n: float
     rates: tuple[float, float, float]
     status: str
-    mode: str  # forward | zero | cut | takeover | blind
+    mode: str  # forward | zero | cut | takeover | blind | handover | estop
+    landing: tuple[float, float] | None = None
 
 
 ZERO_RATES = (0.0, 0.0, 0.0)
@@ -82,7 +97,8 @@ class VehicleGuard:
 
     last_command_s: float
     hover_thrust_n: float = math.nan
-    latched: str = ""  # "" | "cut" | "takeover"
+    latched: str = ""  # "" | "cut" | "takeover" | "handover" (for good)
+    estopped: bool = False  # a handed-over vehicle was sent the emergency stop
     takeover_t0_s: float = math.nan
     z_ref_m: float = math.nan
     blind_since_s: float = math.nan
@@ -213,6 +229,8 @@ class LinkGuard:
         s, g = self.settings, self.vehicles[vehicle]
         if phase is None or phase == "connect":
             return command
+        if g.latched == "handover":
+            return self._handed_over(g, action, command)
         if phase not in AIRBORNE and g.latched == "takeover":
             return self._takeover(g, vehicle, now_s, own, others)  # down first, then disarm
         if phase not in AIRBORNE:
@@ -245,6 +263,18 @@ class LinkGuard:
             return True
         x = own[1]
         return not on_floor(x[:3], x[3:6], self.floors[vehicle])
+
+    @staticmethod
+    def _handed_over(g: VehicleGuard, action: str | None, command: Sent | None) -> Sent | None:
+        """Nothing for a vehicle its onboard commander lands, but one emergency stop when it
+        is cut (a zero setpoint would take it back, and the link drops it)."""
+        by_controller = command is not None and command.mode == "cut"
+        if g.estopped or not (action == "cut" or by_controller):
+            return None
+        g.estopped = True
+        by = "its controller" if by_controller else "the supervisor"
+        g.events.append(f"cut by {by} while handed over: emergency stop")
+        return Sent(0.0, ZERO_RATES, "failsafe", "estop")
 
     def _cut(self, g: VehicleGuard, why: str) -> Sent:
         if g.latched != "cut":
@@ -285,8 +315,20 @@ class LinkGuard:
         g.left = g.left or off < s.leave_tolerance_m
         sink = 0.0
         if g.left and column_clear(x, others, s.column_radius_m):
+            if s.takeover == "high_level_land":
+                return self._hand_over(g, float(x[2]), floor)
             sink = -s.sink_m_s
             # never more than MAX_LEAD_M below the vehicle: no wind-up when it is held up
             g.z_ref_m = max(g.z_ref_m + sink * dt, float(x[2]) - MAX_LEAD_M, floor - 0.05)
         thrust, rates = guided_command(x, g.z_ref_m, sink, hover, s, g.xy_ref)
         return Sent(thrust, rates, "failsafe", "takeover")
+
+    def _hand_over(self, g: VehicleGuard, z_m: float, floor_m: float) -> Sent:
+        s = self.settings
+        duration = max((z_m - floor_m) / s.handover_speed_m_s, s.min_handover_s)
+        g.latched = "handover"
+        g.events.append(
+            f"handed to the onboard high-level commander: land from {z_m:.2f} m to "
+            f"{floor_m:.2f} m in {duration:.1f} s"
+        )
+        return Sent(0.0, ZERO_RATES, "failsafe", "handover", (floor_m, duration))

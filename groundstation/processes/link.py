@@ -6,8 +6,10 @@ registry builds from config, and owns what must survive a controller crash
 (:class:`groundstation.loop.link_guard.LinkGuard`): per-vehicle latched cuts, its own guided
 descent when a controller falls silent (it reads the team's states from the bus for that),
 a blind descent when no state comes, the cut on the supervisor's action, and the emergency
-stop. Each command it hands to the link is logged (``commands`` stream: ``t_s`` = handed to
-the link, ``tick_t_s`` = the control tick that made it, ``state_t_s`` = the state it used).
+stop; with ``[radios.<name>] takeover = "high_level_land"`` the guided descent's last part,
+the landing, is handed to each vehicle's onboard high-level commander instead. Each command
+it hands to the link is logged (``commands`` stream: ``t_s`` = handed to the link,
+``tick_t_s`` = the control tick that made it, ``state_t_s`` = the state it used).
 
 Each radio has a hot standby link process besides the active one (``link-<radio>-standby``):
 fully imported, it waits on the radio's lock and takes the radio the moment the active one
@@ -117,7 +119,13 @@ def main(ctx: ProcessContext) -> None:
         link.connect(CONNECT_TIMEOUT_S)
         _check_calibrations(cfg, link, vehicles)
     team = TeamView(ctx.bus, cfg.vehicle_names)
-    settings = GuardSettings(takeover_s=STALL_S, failsafe=cfg.supervisor.failsafe)
+    radio_cfg = cfg.radios[radio]
+    settings = GuardSettings(
+        takeover_s=STALL_S,
+        failsafe=cfg.supervisor.failsafe,
+        takeover=radio_cfg.takeover,
+        handover_speed_m_s=radio_cfg.handover_speed_m_s,
+    )
     monitor = pull.get_monitor_socket(zmq.EVENT_DISCONNECTED)
     floors = {v: cfg.vehicles[v].pad_m[2] for v in vehicles}
     weights = {v: cfg.vehicles[v].mass_kg * GRAVITY_M_S2 for v in vehicles}
@@ -153,7 +161,11 @@ def main(ctx: ProcessContext) -> None:
                     if guard.vehicles[v].latched == "cut" and not why.startswith("landed"):
                         ctx.event("vehicle_cut", v, why)  # the supervisor lands those below
                 guard.vehicles[v].events.clear()
-                if sent is not None:
+                if sent is not None and sent.mode == "handover":
+                    link.hand_over_landing(v, *sent.landing)
+                elif sent is not None and sent.mode == "estop":
+                    link.emergency_stop(v)
+                elif sent is not None:
                     sender.send(v, sent, batch if v in fresh else None, now)
             if now - last_stats >= STATS_PERIOD_S:
                 last_stats = now

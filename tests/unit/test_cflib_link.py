@@ -13,6 +13,7 @@ from drivers.radio.cflib_link import CflibRadioLink
 from drivers.radio.fake_air import INSTANT
 from drivers.radio.fake_dongle import build_fake_dongle
 from drivers.radio.setpoint import Setpoint, ThrustCalibration, encode_setpoint
+from models.plant import firmware_wire as wire
 from models.plant.firmware import receive_rpyt
 from models.plant.firmware_toc import PARAM_ID
 from models.plant.firmware_wire import decode_rpyt
@@ -204,6 +205,10 @@ def test_poses_and_the_hand_over_to_the_onboard_commander_reach_the_vehicle(conn
     notify = rec.index(lambda p, c, d: (p, c) == (7, 1) and d[0] == 0)
     land = rec.index(lambda p, c, d: p == 8 and d[0] == 8)
     assert notify is not None and notify < land
+    got = wire.decode(wire.CrtpPacket(8, 0, rec.of(8)[0]))
+    assert (got.height_m, got.duration_s, got.use_current_yaw) == (0.0, 2.0, True), (
+        "lands where it is, keeping its yaw (cflib's default yaw is 0)"
+    )
     count = len(rec.setpoints())
     link.send_setpoint("cf1", ZERO)
     time.sleep(0.2)

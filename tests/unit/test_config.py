@@ -155,6 +155,8 @@ BAD_FILES = {
     "vehicle_on_two_radios": ("radios.radio_b.vehicles", "also on radios.radio_a"),
     "rate_above_capacity": ("radios.radio_a.command_rate_hz", "exceeds capacity"),
     "radio_link_unknown": ("radios.radio_a.link", "must be one of"),
+    "radio_takeover_unknown": ("radios.radio_a.takeover", "'guided', 'high_level_land'"),
+    "handover_without_poses": ("radios.radio_a.extpose_rate_hz", "takeover = 'high_level_land'"),
     "radio_link_scheme": ("radios.radio_a.uri_prefix", "radio://"),
     "radio_rate_negative": ("radios.radio_b.command_rate_hz", "> 0"),
     "radios_same_dongle": ("radios.radio_b.uri_prefix", "same Crazyradio"),

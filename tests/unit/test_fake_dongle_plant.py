@@ -78,3 +78,44 @@ def test_the_emulator_logs_the_plants_gyro(dry_run):
     assert wait_until(lambda: len(samples) > 5)
     assert samples[-1]["stateEstimate.z"] == pytest.approx(cfg.vehicles["cf1"].pad_m[2], abs=1e-3)
     assert samples[-1]["gyro.x"] == 0.0  # on its pad
+
+
+def test_a_landing_handed_over_through_cflib_is_flown_by_the_plants_firmware(dry_run):
+    """cflib's notify-setpoint-stop and high-level land, packed by cflib, reach the plant's
+    firmware through the fake dongle; it lands from the estimate the poses sent beside the
+    setpoints built (drivers.radio.vehicle_sender, models.plant.firmware_hl)."""
+    cfg, link, loop = dry_run
+    link.connect(20.0)
+    for _ in range(20):
+        link.send_setpoint("cf1", Setpoint(0.0, 0.0, 0.0, 0))  # release the thrust lock
+        time.sleep(0.005)
+    weight = cfg.vehicles["cf1"].mass_kg * 9.81
+    climb = encode_setpoint(1.3 * weight, (0, 0, 0), cfg.vehicles["cf1"].thrust)
+
+    def pose():
+        x = loop.true_state("cf1")
+        link.send_extpose("cf1", x[0:3], x[6:10])
+        return x
+
+    def fly():
+        link.send_setpoint("cf1", climb)
+        return pose()[2] > 0.3
+
+    assert wait_until(fly, timeout_s=10.0)
+    link.hand_over_landing("cf1", 0.0, 2.0)
+    link.send_setpoint("cf1", climb)  # dropped: the vehicle belongs to its firmware now
+
+    def kinds():
+        return [e.kind for e in loop.events]
+
+    assert wait_until(lambda: pose() is not None and "high_level_land" in kinds())
+    assert wait_until(lambda: pose()[2] < 0.03 and "high_level_stop" in kinds(), 10.0)
+    assert "high_level_refused" not in kinds()
+    land = next(e for e in loop.events if e.kind == "high_level_land")
+    stop = next(e for e in loop.events if e.kind == "high_level_stop")
+    assert stop.t_s - land.t_s == pytest.approx(2.0, abs=0.02), "its plan's duration"
+    assert "from 0.3" in land.detail or "from 0.4" in land.detail, land.detail
+    time.sleep(0.2)
+    x, world = loop.true_state("cf1"), loop.world  # world.state: an immutable PlantState
+    assert x[2] < 0.03 and abs(x[5]) < 0.05, "on the floor"
+    assert world.plant.rotor_commands(world.state).max() < 1e-9, "motors off"
