@@ -182,3 +182,21 @@ def test_ctrl_c_lands_then_stops_every_child_in_bounded_time(fly):
     assert all(c.popen.poll() is not None for c in launcher.children.values())
     assert stopped - pressed["done"] < launcher.options.shutdown_timeout_s + 1.0
     assert all(code in (0, -15) for code in report.exit_codes.values()), report.exit_codes
+
+
+def test_a_lost_controller_can_hand_its_vehicle_to_the_firmwares_high_level_commander(fly):
+    """takeover = "high_level_land": the link process moves cf1 (the top one) out of the
+    stack, then hands its landing to its onboard high-level commander through cflib, which
+    the plant's firmware flies from the poses the link fed it."""
+    killed, on_phase = kill_in_hold("ctl-radio_a")
+    report, launcher = fly("kill_istack_handover.toml", on_phase=on_phase)
+    log = read_flight_log(report.run_dir)
+    events = log.events()
+    handed = [e for e in events if e.kind == "link_failsafe" and e.vehicle == "cf1"
+              and "onboard high-level commander" in e.detail]  # fmt: skip
+    assert handed and handed[0].t_s > killed["t_s"], [(e.kind, e.detail) for e in events]
+    plant = {e.kind for e in events if e.source == "plant" and e.vehicle == "cf1"}
+    assert "high_level_land" in plant and "high_level_stop" in plant, plant
+    assert "high_level_refused" not in plant and "emergency_stop" not in plant
+    assert_landed_apart(report, killed["t_s"])
+    assert worst_impact_speed(report) < 1.0
