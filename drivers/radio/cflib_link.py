@@ -3,7 +3,8 @@
 Connection (``connect(timeout_s)``): every vehicle's cflib Crazyflie opens its link at once on
 the shared dongle, with cflib's TOC cache on disk (cflib/crazyflie/toccache.py, keyed on the
 firmware's TOC CRC) so that only the first connection downloads the parameter and log tables;
-then per vehicle, before anything can arm it: ``stabilizer.controller = 1`` (PID) and
+then per vehicle, before anything can arm it: ``stabilizer.controller = 1`` (PID),
+``stabilizer.estimator = 2`` (Kalman: it fuses the external poses) and
 ``flightmode.stabModeRoll = stabModePitch = 0`` (rate mode) written and read back (a read-back
 that differs is a LinkError naming the vehicle: the firmware would read body rates as
 angles), its firmware version and device type read, and a battery log block (``pm.vbat``,

@@ -18,11 +18,15 @@ from drivers.radio.base import LinkError
 
 RATE_MODE_PARAMS: tuple[tuple[str, int], ...] = (
     ("stabilizer.controller", 1),
+    ("stabilizer.estimator", 2),
     ("flightmode.stabModeRoll", 0),
     ("flightmode.stabModePitch", 0),
 )
 """What a vehicle needs before it flies body rates: the PID controller (1) with roll and pitch
-in rate mode (0) (stabilizer.c, crtp_commander_rpyt.c: both boot in angle mode, 1)."""
+in rate mode (0) (stabilizer.c, crtp_commander_rpyt.c: both boot in angle mode, 1), and the
+Kalman estimator (2), the one that fuses the external poses the link sends (the default,
+estimator_complementary.c, drops position measurements): the onboard estimate a landing
+handed to the high-level commander is flown from."""
 
 VERSION_CHANNEL = 1
 GET_FIRMWARE_VERSION, GET_DEVICE_TYPE_NAME = 1, 2  # platformservice.c versionCommand

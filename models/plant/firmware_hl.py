@@ -4,10 +4,12 @@ What it models of bitcraze/crazyflie-firmware (numpy side, on one vehicle's rows
 models.plant.layout for its own state, Z and U for the vehicle's):
 
 - the onboard position estimate: the newest external pose (``extpos.send_extpose``, port 6,
-  crtp_localization_service.c, fused by the estimator) advanced by the vehicle's velocity
-  since (its IMU). A vehicle that never received an external pose has no position estimate
-  here (the firmware's would be an IMU-only drift), and a land it receives is refused with an
-  event: the ground must feed poses for a hand-over to work;
+  crtp_localization_service.c) advanced by the vehicle's velocity since (its IMU), while the
+  Kalman estimator is selected (``stabilizer.estimator = 2``; the default complementary
+  filter, estimator_complementary.c, drops position measurements; switching estimators
+  resets the estimate). A vehicle without a pose since has no position estimate here (the
+  firmware's would be a drift), and a land it receives is refused with an event: the ground
+  must select the Kalman filter and feed poses for a hand-over to work;
 - priority (commander.c, stabilizer.c): every legacy or generic setpoint is taken at CRTP
   priority and stops the planner (commanderSetSetpoint calls crtpCommanderHighLevelStop);
   ``send_notify_setpoint_stop`` relaxes the priority (commanderRelaxPriority), after which
@@ -46,6 +48,7 @@ import numpy as np
 
 from models.plant.events import PlantEvent
 from models.plant.firmware import hover_ratio
+from models.plant.firmware_toc import KALMAN
 from models.plant.layout import H, U, Z
 from models.plant.settings import FirmwareSettings
 from models.rotation import rotation_np
@@ -74,7 +77,7 @@ MIN_DURATION_S = 0.1
 _X, _ANGLE = Z["x"], Z["angle_mode"]
 _Z_ESTOP = Z.index("estop")
 _U_PACKET = slice(U["fresh"].start, U["ratio"].stop)  # fresh, rates (3), ratio
-_RELAXED, _LANDING = H.index("relaxed"), H.index("landing")
+_RELAXED, _LANDING, _KALMAN = H.index("relaxed"), H.index("landing"), H.index("kalman")
 _START, _END_Z, _T0 = H["start"], H.index("end_z"), H.index("t0")
 _DURATION, _YAW0, _YAW1 = H.index("duration"), H.index("yaw0"), H.index("yaw1")
 _INTEGRAL, _POSE, _POSE_T = H["integral"], H["pose"], H.index("pose_t")
@@ -90,9 +93,11 @@ def rest_to_rest(tau: float) -> tuple[float, float, float]:
     return s, ds, dds
 
 
-def boot_row(h_row: np.ndarray) -> None:
-    """A booted vehicle: no external pose yet, planner stopped, CRTP priority."""
+def boot_row(h_row: np.ndarray, estimator: float) -> None:
+    """A booted vehicle with this ``stabilizer.estimator``: no external pose yet, planner
+    stopped, CRTP priority."""
     h_row[:] = 0.0
+    h_row[_KALMAN] = 1.0 if int(estimator) == KALMAN else 0.0
     h_row[_POSE_T] = math.nan
 
 
@@ -117,9 +122,18 @@ class HighLevelCommander:
 
     @staticmethod
     def pose(h_row: np.ndarray, position_m, t_s: float) -> None:
-        """An external pose reached the estimator at plant time t_s [s]."""
-        h_row[_POSE] = position_m
-        h_row[_POSE_T] = t_s
+        """An external pose reached the estimator at plant time t_s [s] (only the Kalman
+        filter uses it)."""
+        if h_row[_KALMAN]:
+            h_row[_POSE] = position_m
+            h_row[_POSE_T] = t_s
+
+    @staticmethod
+    def select_estimator(h_row: np.ndarray, estimator: float) -> None:
+        """A write of ``stabilizer.estimator``: the new estimator starts without a pose."""
+        kalman = 1.0 if int(estimator) == KALMAN else 0.0
+        if kalman != h_row[_KALMAN]:
+            h_row[_KALMAN], h_row[_POSE_T] = kalman, math.nan
 
     @staticmethod
     def notify_setpoint_stop(h_row: np.ndarray) -> None:
@@ -148,7 +162,11 @@ class HighLevelCommander:
             return []
         start = estimate(h_row, z_row, t_s)
         if start is None:
-            why = "high-level land refused: no position estimate (no external pose received)"
+            why = (
+                "no external pose received" if h_row[_KALMAN]
+                else "stabilizer.estimator is not the Kalman filter (2), the one that fuses poses"
+            )  # fmt: skip
+            why = f"high-level land refused: no position estimate ({why})"
             return [PlantEvent(t_s, name, "high_level_refused", why)]
         if h_row[_LANDING]:
             why = "high-level land refused: already landing (plan_land)"

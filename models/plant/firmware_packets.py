@@ -7,8 +7,9 @@ one vehicle's rows of the plant arrays (layout Z and U) between physics steps:
   thrust of 0 releases the thrust lock; while locked by an emergency stop, setpoints are
   ignored (supervisor.c: Locked, reboot required);
 - a write of ``flightmode.stabModeRoll`` / ``stabModePitch`` switches that axis between rate
-  (0) and angle (1) mode (crtp_commander_rpyt.c); a non-zero ``stabilizer.stop`` is an
-  emergency stop (supervisor.c);
+  (0) and angle (1) mode (crtp_commander_rpyt.c); one of ``stabilizer.estimator`` selects
+  whether external poses reach the onboard estimate (2, Kalman); a non-zero
+  ``stabilizer.stop`` is an emergency stop (supervisor.c);
 - an emergency stop (supervisor port or localization port) locks the vehicle; a watchdog
   notification restarts the emergency-stop watchdog (and arms it, the first time);
 - the generic commander's stop setpoint stops the motors;
@@ -33,7 +34,7 @@ from models.plant import firmware_wire as wire
 from models.plant.events import PlantEvent
 from models.plant.firmware import receive_rpyt
 from models.plant.firmware_hl import HighLevelCommander
-from models.plant.firmware_toc import ANGLE, PARAM_ID
+from models.plant.firmware_toc import ANGLE, KALMAN, PARAM_ID
 from models.plant.layout import U, Z
 from models.plant.settings import FirmwareSettings
 
@@ -87,7 +88,7 @@ class FirmwarePackets:
         if isinstance(got, wire.Rpyt):
             return self._setpoint(name, got, z_row, u_row, h_row, t_s)
         if isinstance(got, wire.ParamWrite):
-            return self._param(name, got, z_row, t_s)
+            return self._param(name, got, z_row, h_row, t_s)
         if isinstance(got, wire.EmergencyStop):
             return self._stop(name, z_row, t_s, f"emergency stop ({got.source} port)")
         if isinstance(got, wire.EmergencyStopWatchdog):
@@ -140,7 +141,7 @@ class FirmwarePackets:
             return [PlantEvent(t_s, name, "thrust_locked", detail)]
         return []
 
-    def _param(self, name, write: wire.ParamWrite, z_row, t_s) -> list[PlantEvent]:
+    def _param(self, name, write: wire.ParamWrite, z_row, h_row, t_s) -> list[PlantEvent]:
         if write.value is None or write.name not in PARAM_ID:
             return [PlantEvent(t_s, name, "bad_command", f"write to unknown {write.name}")]
         axis = _STAB_AXES.get(write.name)
@@ -149,6 +150,10 @@ class FirmwarePackets:
             z_row[_Z_ANGLE.start + axis] = 1.0 if angle else 0.0
             mode = "angle" if angle else "rate"
             return [PlantEvent(t_s, name, "param_set", f"{write.name} = {write.value:g} ({mode})")]
+        if write.name == "stabilizer.estimator":
+            self.high_level.select_estimator(h_row, write.value)
+            kind = "Kalman: fuses external poses" if int(write.value) == KALMAN else "no poses"
+            return [PlantEvent(t_s, name, "param_set", f"{write.name} = {write.value:g} ({kind})")]
         if write.name == "stabilizer.stop" and write.value:
             return self._stop(name, z_row, t_s, "emergency stop (stabilizer.stop)")
         if write.name == "stabilizer.controller" and int(write.value) not in (0, 1):

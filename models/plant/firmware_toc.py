@@ -155,6 +155,9 @@ LOG_ID: dict[str, int] = {v.full_name: i for i, v in enumerate(LOGS)}
 
 RATE, ANGLE = 0, 1
 """crtp_commander_rpyt.c RPYType: the values of ``flightmode.stabMode*``."""
+KALMAN = 2
+"""estimator.h StateEstimatorType: ``stabilizer.estimator`` of the Kalman filter (0 is any:
+the complementary filter unless a deck asks for the Kalman one)."""
 
 
 def boot_params() -> dict[str, float]:
@@ -163,9 +166,11 @@ def boot_params() -> dict[str, float]:
 
 
 def rate_mode_params() -> dict[str, float]:
-    """The boot values with roll and pitch in rate mode and the PID controller selected: what a
-    ground station writes before flying body rates (stabilizer.controller = 1, PID)."""
+    """The boot values with roll and pitch in rate mode, the PID controller and the Kalman
+    estimator selected: what a ground station writes before flying body rates
+    (stabilizer.controller = 1, PID; stabilizer.estimator = 2, KALMAN)."""
     out = boot_params()
     out.update({"flightmode.stabModeRoll": RATE, "flightmode.stabModePitch": RATE})
     out["stabilizer.controller"] = 1.0
+    out["stabilizer.estimator"] = float(KALMAN)
     return out

@@ -79,6 +79,7 @@ A = Layout(
 
 H = Layout(
     ("relaxed", 1),  # 1 after a setpoint-stop notification: high-level setpoints win
+    ("kalman", 1),  # 1 while stabilizer.estimator = 2: the estimator fuses external poses
     ("landing", 1),  # 1 while the planner flies a landing (TRAJECTORY_STATE_LANDING)
     ("start", 3),  # where the landing starts [m, world]
     ("end_z", 1),  # the height it ends at [m]

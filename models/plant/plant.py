@@ -213,7 +213,7 @@ class Plant:
         data[segments(n)["z"]] = z.ravel()
         h = data[segments(n)["hl"]].reshape(n, H.width)
         for row in h:
-            boot_hl_row(row)
+            boot_hl_row(row, params["stabilizer.estimator"])
         return PlantState(0, 0.0, n, frozen(data), rng.bit_generator.state, frozenset())
 
     def true_states(self, state: PlantState) -> np.ndarray:

@@ -34,6 +34,7 @@ def link(tmp_path_factory):
 
 def test_connects_and_reads_back_rate_mode(link):
     assert link.param("cf", "stabilizer.controller") == 1
+    assert link.param("cf", "stabilizer.estimator") == 2  # Kalman: fuses the external poses
     assert link.param("cf", "flightmode.stabModeRoll") == 0
     assert link.param("cf", "flightmode.stabModePitch") == 0
     info = link.firmware("cf")

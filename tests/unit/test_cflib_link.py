@@ -24,6 +24,12 @@ URIS = {"cf1": f"radio://{DEVID}/80/2M/E7E7E7E701", "cf2": f"radio://{DEVID}/80/
 CAL = ThrustCalibration("2026.04", 0.18)
 FW = FirmwareSettings(build="thrust_upgrade_kit")
 ZERO = Setpoint(0.0, 0.0, 0.0, 0)
+EXPECTED_SETUP = (
+    ("stabilizer.controller", 1),  # PID
+    ("stabilizer.estimator", 2),  # Kalman: fuses the external poses
+    ("flightmode.stabModeRoll", 0),  # rate mode
+    ("flightmode.stabModePitch", 0),
+)
 
 
 class Received:
@@ -92,8 +98,7 @@ def test_rate_mode_is_written_and_read_back_before_the_first_thrust(connected):
     assert wait_until(lambda: any(s.thrust > 0 for s in received["cf1"].setpoints()))
     rec = received["cf1"]
     first_thrust = rec.index(lambda p, c, d: p == 3 and decode_rpyt(d).thrust > 0)
-    for name, value in (("stabilizer.controller", 1), ("flightmode.stabModeRoll", 0),
-                        ("flightmode.stabModePitch", 0)):  # fmt: skip
+    for name, value in EXPECTED_SETUP:
         ident = struct.pack("<H", PARAM_ID[name])
         write = rec.index(lambda p, c, d, ident=ident: (p, c) == (2, 2) and d[:2] == ident)
         read_back = rec.index(lambda p, c, d, ident=ident: (p, c) == (2, 1) and d[:2] == ident,

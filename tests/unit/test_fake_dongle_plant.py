@@ -45,7 +45,8 @@ def test_the_plant_flies_what_reaches_it_through_cflib(dry_run):
     cfg, link, loop = dry_run
     link.connect(20.0)
     kinds = [e.kind for e in loop.events]
-    assert kinds.count("param_set") == 2  # roll and pitch to rate mode, before any thrust
+    # roll and pitch to rate mode and the Kalman estimator, before any thrust
+    assert kinds.count("param_set") == 3
     for _ in range(20):
         link.send_setpoint("cf1", Setpoint(0.0, 0.0, 0.0, 0))  # release the thrust lock
         time.sleep(0.005)

@@ -14,6 +14,7 @@ import pytest
 
 from models.plant import firmware_wire as wire
 from models.plant.firmware_hl import rest_to_rest
+from models.plant.firmware_toc import PARAM_ID, rate_mode_params
 from models.plant.layout import Z
 from tests.unit.test_firmware_model import WEIGHT, fly, hover_payload, plant_of
 
@@ -130,6 +131,24 @@ def test_without_external_poses_the_high_level_commander_does_not_fly(plant):
     # the notification relaxed the priority to a planner that is stopped: its null setpoint
     state, _ = fly(plant, state, [], 0.03)
     assert plant.rotor_commands(state).max() < 1e-9, "motors off: no landing is flown"
+
+
+def test_poses_reach_the_estimate_only_through_the_kalman_estimator(plant):
+    params = rate_mode_params()
+    params["stabilizer.estimator"] = 0.0  # the boot default: the complementary filter
+    state = plant.initial_state(airborne=True, params=params)
+    state, _, _ = fly_poses(plant, state, 0.1, extra=lambda t: [hover_payload()])
+    state, events = plant.step(state, {"cf1": [NOTIFY, land(0.0, 2.0)]}, state.t_s + 0.005)
+    assert [e.kind for e in events] == ["high_level_refused"]
+    assert "stabilizer.estimator" in events[0].detail
+
+    state = plant.initial_state(airborne=True, params=params)
+    kalman = wire.CrtpPacket(2, 2, struct.pack("<HB", PARAM_ID["stabilizer.estimator"], 2))
+    state, events = plant.step(state, {"cf1": [kalman]}, state.t_s + 0.005)
+    assert [e.kind for e in events] == ["param_set"] and "Kalman" in events[0].detail
+    state, _, _ = fly_poses(plant, state, 0.1, extra=lambda t: [hover_payload()])
+    state, events = plant.step(state, {"cf1": [NOTIFY, land(0.0, 2.0)]}, state.t_s + 0.005)
+    assert [e.kind for e in events] == ["high_level_land"]
 
 
 def test_a_land_without_the_notification_does_not_take_the_vehicle(plant):
