@@ -13,6 +13,7 @@ from drivers.radio.cflib_link import CflibRadioLink
 from drivers.radio.fake_air import INSTANT
 from drivers.radio.fake_dongle import build_fake_dongle
 from drivers.radio.setpoint import Setpoint, ThrustCalibration, encode_setpoint
+from models.plant import firmware_wire as wire
 from models.plant.firmware import receive_rpyt
 from models.plant.firmware_toc import PARAM_ID
 from models.plant.firmware_wire import decode_rpyt
@@ -23,6 +24,12 @@ URIS = {"cf1": f"radio://{DEVID}/80/2M/E7E7E7E701", "cf2": f"radio://{DEVID}/80/
 CAL = ThrustCalibration("2026.04", 0.18)
 FW = FirmwareSettings(build="thrust_upgrade_kit")
 ZERO = Setpoint(0.0, 0.0, 0.0, 0)
+EXPECTED_SETUP = (
+    ("stabilizer.controller", 1),  # PID
+    ("stabilizer.estimator", 2),  # Kalman: fuses the external poses
+    ("flightmode.stabModeRoll", 0),  # rate mode
+    ("flightmode.stabModePitch", 0),
+)
 
 
 class Received:
@@ -91,8 +98,7 @@ def test_rate_mode_is_written_and_read_back_before_the_first_thrust(connected):
     assert wait_until(lambda: any(s.thrust > 0 for s in received["cf1"].setpoints()))
     rec = received["cf1"]
     first_thrust = rec.index(lambda p, c, d: p == 3 and decode_rpyt(d).thrust > 0)
-    for name, value in (("stabilizer.controller", 1), ("flightmode.stabModeRoll", 0),
-                        ("flightmode.stabModePitch", 0)):  # fmt: skip
+    for name, value in EXPECTED_SETUP:
         ident = struct.pack("<H", PARAM_ID[name])
         write = rec.index(lambda p, c, d, ident=ident: (p, c) == (2, 2) and d[:2] == ident)
         read_back = rec.index(lambda p, c, d, ident=ident: (p, c) == (2, 1) and d[:2] == ident,
@@ -204,6 +210,10 @@ def test_poses_and_the_hand_over_to_the_onboard_commander_reach_the_vehicle(conn
     notify = rec.index(lambda p, c, d: (p, c) == (7, 1) and d[0] == 0)
     land = rec.index(lambda p, c, d: p == 8 and d[0] == 8)
     assert notify is not None and notify < land
+    got = wire.decode(wire.CrtpPacket(8, 0, rec.of(8)[0]))
+    assert (got.height_m, got.duration_s, got.use_current_yaw) == (0.0, 2.0, True), (
+        "lands where it is, keeping its yaw (cflib's default yaw is 0)"
+    )
     count = len(rec.setpoints())
     link.send_setpoint("cf1", ZERO)
     time.sleep(0.2)
