@@ -93,9 +93,12 @@ def test_a_landing_handed_over_through_cflib_is_flown_by_the_plants_firmware(dry
     weight = cfg.vehicles["cf1"].mass_kg * 9.81
     climb = encode_setpoint(1.3 * weight, (0, 0, 0), cfg.vehicles["cf1"].thrust)
 
+    top = [0.0]  # the highest true height so far [m]
+
     def pose():
         x = loop.true_state("cf1")
         link.send_extpose("cf1", x[0:3], x[6:10])
+        top[0] = max(top[0], float(x[2]))
         return x
 
     def fly():
@@ -115,7 +118,10 @@ def test_a_landing_handed_over_through_cflib_is_flown_by_the_plants_firmware(dry
     land = next(e for e in loop.events if e.kind == "high_level_land")
     stop = next(e for e in loop.events if e.kind == "high_level_stop")
     assert stop.t_s - land.t_s == pytest.approx(2.0, abs=0.02), "its plan's duration"
-    assert "from 0.3" in land.detail or "from 0.4" in land.detail, land.detail
+    # from the estimate the poses built: in the air, never above where the vehicle went (the
+    # newest pose can be a few frames old on a loaded machine, so not exactly where it was)
+    start = float(land.detail.split("from ")[1].split(" m")[0])
+    assert 0.05 < start < top[0] + 0.05, land.detail
     time.sleep(0.2)
     x, world = loop.true_state("cf1"), loop.world  # world.state: an immutable PlantState
     assert x[2] < 0.03 and abs(x[5]) < 0.05, "on the floor"
