@@ -29,7 +29,8 @@ The link process owns what must survive a controller crash. Per vehicle, every l
   the guard sends it nothing (a setpoint would take it back), except one emergency stop
   (mode ``estop``) on a cut by the supervisor or its controller. Stacked vehicles are
   handed over one by one, lowest first, as their columns clear;
-- **blind** descent while no fresh state exists (mocap or bus loss): level rates, thrust
+- **blind** descent while no fresh state exists (mocap or bus loss): levelling rates
+  dead-reckoned from the last attitude seen (zero without one), thrust
   ``blind_fraction`` of the hover thrust (the hover thrust itself for a vehicle that was
   last seen above another: it holds rather than sinks onto it), for at most
   ``blind_window_s`` (the restart window of the mocap and bus processes), then the guided
@@ -305,6 +306,18 @@ class LinkGuard:
         g.events.append(f"cut by {by} while handed over: emergency stop")
         return Sent(0.0, ZERO_RATES, "failsafe", "estop")
 
+    def _blind_rates(self, g: VehicleGuard, own, now_s: float) -> tuple[float, float, float]:
+        """Body rates that level the vehicle without a state: zero rates hold whatever tilt
+        it had (rate mode), and a tilted vehicle then accelerates sideways (2.5 m/s seen in a
+        dry-run). From the last attitude seen, levelling at k_level tilts it as
+        e^(-k_level t): the rates of that decay, dead-reckoned from the blind start."""
+        if own is None:
+            return ZERO_RATES
+        s = self.settings
+        decay = math.exp(-s.k_level * max(now_s - g.blind_since_s, 0.0))
+        p, q, _ = level_rates(own[1][6:10], s.k_level, s.max_rate_rad_s)
+        return (p * decay, q * decay, 0.0)
+
     def _cut(self, g: VehicleGuard, why: str) -> Sent:
         if g.latched != "cut":
             g.events.append(why)
@@ -330,7 +343,7 @@ class LinkGuard:
             # sink only with nobody below (as last seen); above another vehicle, hold
             below = own is not None and not column_clear(own[1], others, s.column_radius_m)
             fraction = 1.0 if below else s.blind_fraction
-            return Sent(fraction * hover, ZERO_RATES, "failsafe", "blind")
+            return Sent(fraction * hover, self._blind_rates(g, own, now_s), "failsafe", "blind")
         g.blind_since_s = math.nan
         x = own[1]
         floor = self.floors[vehicle]

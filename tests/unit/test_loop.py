@@ -371,3 +371,21 @@ def test_a_guided_descent_lands_whatever_hover_thrust_it_was_left(believed, need
     assert top < 0.5
     fall = math.sqrt(vz * vz + 2.0 * 9.81 * z)
     assert (fall if touchdown is None else -touchdown) < 1.2, "touches down below 1.2 m/s"
+
+
+def test_blind_the_guard_levels_a_vehicle_it_last_saw_tilted():
+    """Zero body rates hold a tilt in rate mode (the vehicle then accelerates sideways); the
+    blind rates dead-reckon the levelling from the last attitude seen: a vehicle whose rate
+    loop follows them is within 1 degree of level after 0.5 s."""
+    g = guard()
+    g.command_arrived("cf1", 1.0, 0.33, 0.33)
+    roll = 0.3
+    seen = np.array([0, 0, 1.0, 0, 0, 0, math.sin(roll / 2), 0.0, 0.0, math.cos(roll / 2)])
+    t, dt, tilt = 1.2, 0.0025, roll
+    while t < 1.2 + 0.5:
+        out = g.decide("cf1", t, None, (0.9, seen), [], "trajectory", "ok")
+        assert out.mode == "blind"
+        tilt += out.rates[0] * dt
+        t += dt
+    assert abs(tilt) < 0.06 * roll  # e^(-k_level 0.5 s) = 5 %; zero rates leave all of it
+    assert g.decide("cf1", t, None, None, [], "trajectory", "ok").rates == (0.0, 0.0, 0.0)
