@@ -15,6 +15,7 @@ from pathlib import Path
 from groundstation.config.flight import FlightConfig
 from groundstation.config.hover import check_hover
 from groundstation.config.tables import NETWORK_MOCAP, Vec
+from groundstation.control.settings import SeparationSettings
 from models import params
 from models.schema import ConfigError
 
@@ -173,6 +174,14 @@ def _formation(cfg: FlightConfig, file: Path) -> None:
                 f"is {gap:.3g} m from slot {a}; "
                 f"min_slot_separation_m is {cfg.formation.min_slot_separation_m:g}",
             )
+        mpc = cfg.formation.mpc_separation
+        if mpc.on and _inside_ellipsoid(sa, sb, mpc.xy_m, mpc.z_m):
+            raise ConfigError(
+                file,
+                "formation.mpc_separation",
+                f"slots {a} and {b} are inside the ellipsoid (xy_m {mpc.xy_m:g}, "
+                f"z_m {mpc.z_m:g}): the controllers would push the formation apart",
+            )
         if _inside_ellipsoid(sa, sb, sep.xy_m, sep.z_m):
             raise ConfigError(
                 file,
@@ -195,6 +204,10 @@ def _thrust(cfg: FlightConfig, file: Path, tables: set[str], gravity: float) -> 
             )
         ctrl = cfg.controllers[name]
         key = f"controllers.{name if name in tables else 'default'}"
+        if ctrl.separation != SeparationSettings():
+            raise ConfigError(
+                file, f"{key}.separation", "is set per formation: formation.mpc_separation"
+            )
         if ctrl.thrust_max_n > max_n:
             raise ConfigError(
                 file,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from groundstation.config.tables import (
@@ -54,8 +54,10 @@ class FlightConfig:
         return vehicle
 
     def controller_for(self, vehicle: str) -> ControllerSettings:
-        """The resolved controller settings of ``vehicle``."""
-        return self.controllers[self._known(vehicle)]
+        """The resolved controller settings of ``vehicle``, with the formation's separation
+        constraints (``formation.mpc_separation``)."""
+        settings = self.controllers[self._known(vehicle)]
+        return replace(settings, separation=self.formation.mpc_separation)
 
     def radio_of(self, vehicle: str) -> str:
         """Name of the radio that carries ``vehicle``."""

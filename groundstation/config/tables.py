@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Literal
 
 from drivers.radio.setpoint import ThrustCalibration
+from groundstation.control.settings import SeparationSettings
 from models.schema import bounded
 
 Vec = tuple[float, ...]
@@ -67,6 +68,9 @@ class FormationConfig:
     min_slot_separation_m: float = bounded(0.1, gt=0.0, le=10.0, doc="closest two slots, m")
     thrust_margin_m_s2: float = bounded(
         1.0, ge=0.0, le=20.0, doc="upward acceleration each slot must keep in reserve, m/s^2"
+    )
+    mpc_separation: SeparationSettings = bounded(
+        SeparationSettings(), doc="ellipsoid each controller keeps from its neighbours (off)"
     )
 
 

@@ -3,7 +3,9 @@ sparse LDL^T of its KKT matrix (casadi's linear solver, in the generated code) w
 set of inputs clamped at their bounds, and the KKT certificate of the result.
 
 The QP (in the step d around the shifted plan) has equality constraints A_eq d = b (initial
-state, dynamics), a diagonal Hessian H and box bounds on the inputs only. A clamp vector c
+state, dynamics and, when configured, the separation rows of groundstation/control/
+separation.py), a diagonal Hessian H and box bounds on the inputs (and the separation slacks,
+handled as inputs below) only. A clamp vector c
 (one entry per input: +1 held at its upper bound, -1 at its lower bound, 0 free) fixes the
 clamped inputs, d = F y + z with F = diag(f) (f = 0 at clamped inputs, 1 elsewhere) and z the
 clamped values, and leaves the equality-constrained QP in y
@@ -45,8 +47,9 @@ class ClampedKkt:
         self.n = builder.n_stages
         self.n_w = builder.n_w
         self.hess = builder.hessian()
-        self.index = builder.input_index()
-        n_u = self.n * NU
+        self.index = builder.bounded_index()
+        self.sep = builder.separation
+        n_u = len(self.index)
         self.select = ca.DM(
             ca.Sparsity.triplet(n_u, self.n_w, list(range(n_u)), [int(i) for i in self.index]),
             1.0,
@@ -96,20 +99,24 @@ class ClampedKkt:
         has almost no fill-in)."""
         n, stride = self.n, NX + NU
         fix, gap = self.n_w, self.n_w + NX
+        sep, n_nb = self.sep, self.sep.n_nb
+        first_row = gap + n * NX
         order = list(range(0, NX)) + list(range(fix, fix + NX))
         for k in range(n):
             order += list(range(k * stride + NX, (k + 1) * stride))  # u_k
             order += list(range(gap + k * NX, gap + (k + 1) * NX))  # dynamics multiplier k
             order += list(range((k + 1) * stride, (k + 1) * stride + NX))  # x_{k+1}
+            for r in range(k * n_nb, (k + 1) * n_nb):  # separation rows of x_{k+1}
+                order += [sep.base + 2 * r, sep.base + 2 * r + 1, first_row + r]
         return order
 
     def resolve_function(self, a_sparsity: ca.Sparsity) -> ca.Function:
         """(a, g, r0, gap, lo, hi, clamp, w_bar) -> (w, clamp_next, changes): the solve again
         with another clamp vector, on QP terms the per-tick function already computed."""
-        n_u = self.n * NU
+        n_u = len(self.index)
         a = ca.MX.sym("a", a_sparsity)
         g, r0 = ca.MX.sym("g", self.n_w), ca.MX.sym("r0", NX)
-        gap = ca.MX.sym("gap", self.n * NX)
+        gap = ca.MX.sym("gap", self.n * NX + self.sep.n_rows)
         lo, hi, clamp = ca.MX.sym("lo", n_u), ca.MX.sym("hi", n_u), ca.MX.sym("clamp", n_u)
         w_bar = ca.MX.sym("w_bar", self.n_w)
         d, clamp_next, changes = self.solve(a, g, r0, gap, lo, hi, clamp)

@@ -65,7 +65,8 @@ class MpcPlan:
         flat = np.asarray(self.w, dtype=float).ravel()
         n = self.n_stages
         body = flat[: n * (NX + NU)].reshape(n, NX + NU)
-        return np.vstack([body[:, :NX], flat[n * (NX + NU) :]]), body[:, NX:]
+        last = flat[n * (NX + NU) : n * (NX + NU) + NX]  # separation slacks follow x_N
+        return np.vstack([body[:, :NX], last]), body[:, NX:]
 
     @property
     def states(self) -> np.ndarray:
@@ -135,9 +136,9 @@ class Mpc:
         # (casadi 3.8), and its generated code does not load (casadi_hpipm_dense_transfer)
         self._hess = builder.hessian()
         self._a_sparsity = functions.tick.sparsity_out("a")
-        self._index = builder.input_index()
+        self._index = builder.bounded_index()
         self._lo, self._hi = builder.input_bounds()
-        self._no_clamp = np.zeros(self.n * NU)
+        self._no_clamp = builder.clamp_start()
 
     def hover_input(self, u_ref: np.ndarray | None) -> np.ndarray:
         """Hover thrust (the input reference when known, else m g within bounds), zero rates."""

@@ -22,6 +22,7 @@ import casadi as ca
 import numpy as np
 
 from groundstation.control.model import NeighbourSymbols, PredictionModel
+from groundstation.control.separation import SeparationRows
 from groundstation.control.settings import ControllerSettings
 from models.integrators import rk4
 from models.state import NU, NX
@@ -83,6 +84,9 @@ class OcpBuilder:
         self.settings = settings
         self.model = model
         self.layout = ParamLayout(settings.horizon_steps, settings.max_neighbours)
+        self.separation = SeparationRows(
+            settings.horizon_steps, settings.max_neighbours, settings.separation, settings.step_s
+        )
 
     @property
     def n_stages(self) -> int:
@@ -90,7 +94,8 @@ class OcpBuilder:
 
     @property
     def n_w(self) -> int:
-        return self.n_stages * (NX + NU) + NX
+        """Plan [x_0, u_0, ..., x_N] and, with separation constraints, their slacks."""
+        return self.n_stages * (NX + NU) + NX + self.separation.n_vars
 
     def _stage(self, x, u, p, t_ahead):
         """x_{k+1} from x_k, u_k at t_ahead = k step_s into the horizon (casadi)."""
@@ -149,7 +154,7 @@ class OcpBuilder:
 
     def hessian(self) -> ca.DM:
         q, r, p = self.weights()
-        diag = np.concatenate([np.r_[q, r]] * self.n_stages + [p])
+        diag = np.concatenate([np.r_[q, r]] * self.n_stages + [p, self.separation.hessian_diag()])
         return ca.DM(ca.Sparsity.diag(self.n_w), 2.0 * diag)
 
     def input_bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -169,6 +174,15 @@ class OcpBuilder:
         stride = NX + NU
         return np.array([k * stride + NX + j for k in range(self.n_stages) for j in range(NU)])
 
+    def bounded_index(self) -> np.ndarray:
+        """Positions in w of the variables with box bounds: the inputs, then the slacks."""
+        return np.r_[self.input_index(), self.separation.slack_index()].astype(int)
+
+    def clamp_start(self) -> np.ndarray:
+        """The clamp vector of a fresh plan (groundstation/control/kkt.py): inputs free,
+        separation slacks s at their lower bound 0."""
+        return np.r_[np.zeros(self.n_stages * NU), self.separation.clamp_start()]
+
     def shift(self, w_prev, phi):
         """Plan re-sampled phi steps later (0 <= phi <= 1): states interpolated, inputs held."""
         xs, us = self._split(w_prev)
@@ -177,6 +191,7 @@ class OcpBuilder:
         for k in range(n):
             parts += [(1 - phi) * xs[k] + phi * xs[k + 1], us[k]]
         parts.append(xs[n])
+        parts.append(w_prev[self.separation.base :])
         return ca.vertcat(*parts)
 
     def next_state_function(self) -> ca.Function:
@@ -204,6 +219,7 @@ class OcpBuilder:
         for k in range(n):
             parts += [x_roll[:, k], u_ref]
         parts.append(x_roll[:, n])
+        parts.append(ca.DM.zeros(self.separation.n_vars))
         return ca.vertcat(*parts)
 
     def qp_terms(self, w_bar, x0, p, resting=0) -> dict:
@@ -234,8 +250,9 @@ class OcpBuilder:
             rows.append(ca.horzcat(*row))
             gaps.append(xs[k + 1] - x_next[:, k])
             refs += [self.x_ref(p, k), u_ref]
-        refs.append(self.x_ref(p, n))
+        refs += [self.x_ref(p, n), ca.DM.zeros(self.separation.n_vars)]
         g = ca.mtimes(ca.MX(self.hessian()), w_bar - ca.vertcat(*refs))
+        g = g + ca.vertcat(ca.DM.zeros(self.separation.base), self.separation.linear_cost())
         lo_u, hi_u = self.input_bounds()
         free_rates = ca.vertcat(1.0, ca.repmat(1.0 - resting, 3, 1))
         lo_0, hi_0 = ca.DM(lo_u) * free_rates, ca.DM(hi_u) * free_rates
@@ -247,6 +264,15 @@ class OcpBuilder:
         for k in range(n):
             lbw += [lo[NU * k : NU * (k + 1)], -free]
             ubw += [hi[NU * k : NU * (k + 1)], free]
+        if self.separation.n_rows:
+            sep_rows, sep_gap, sep_lo, sep_hi = self.separation.terms(
+                w_bar, lambda t: self._neighbours(p, t)
+            )
+            rows.append(sep_rows)
+            gaps.append(sep_gap)
+            lo, hi = ca.vertcat(lo, sep_lo), ca.vertcat(hi, sep_hi)
+            lbw.append(sep_lo)
+            ubw.append(sep_hi)
         return {
             "g": g,
             "a": ca.vertcat(*rows),
@@ -262,9 +288,14 @@ class OcpBuilder:
 
     def hpipm(self, a_sparsity: ca.Sparsity) -> ca.Function:
         """hpipm (casadi's conic interface) on the QP of :meth:`qp_terms`: the bounded QP when
-        the clamped KKT solves of groundstation/control/kkt.py find no certified solution."""
+        the clamped KKT solves of groundstation/control/kkt.py find no certified solution.
+        With separation constraints, casadi's active-set qrqp (the slacks' rows are not in
+        hpipm's stage-wise form)."""
         n = self.n_stages
         sparsity = {"h": self.hessian().sparsity(), "a": a_sparsity}
+        if self.separation.n_rows:  # the slack rows break hpipm's stage structure
+            return ca.conic("qp", "qrqp", sparsity, {"print_iter": False, "print_header": False,
+                                                     "error_on_fail": False, "max_iter": 200})
         return ca.conic(
             "qp",
             "hpipm",

@@ -52,6 +52,26 @@ class MpcWeights:
 
 
 @dataclass(frozen=True)
+class SeparationSettings:
+    """Separation constraints in the OCP (groundstation/control/separation.py): every
+    predicted position p_k (k = 1..N) stays outside the ellipsoid of radii (xy_m, xy_m, z_m)
+    [m, world axes] around each neighbour's predicted position, linearised to a half-space
+    per stage and neighbour and softened by a slack s >= 0 with the exact (L1) penalty
+    ``penalty_l1`` s plus ``penalty_l2`` s^2 (cost units per ellipsoid radius of violation),
+    so the QP stays feasible. Radii 0 (the default): off. Set per formation, in the flight
+    setup's ``[formation.mpc_separation]``."""
+
+    xy_m: float = bounded(0.0, ge=0.0, le=5.0)
+    z_m: float = bounded(0.0, ge=0.0, le=5.0)
+    penalty_l1: float = bounded(2000.0, gt=0.0)
+    penalty_l2: float = bounded(2000.0, gt=0.0)
+
+    @property
+    def on(self) -> bool:
+        return self.xy_m > 0.0 and self.z_m > 0.0
+
+
+@dataclass(frozen=True)
 class ControllerSettings:
     """One vehicle's controller: variant, OCP size, bounds, weights, solver mode, L1.
 
@@ -67,6 +87,9 @@ class ControllerSettings:
     the default 0 every tick costs one KKT solve, bounds binding or not), at most
     ``qp_inexact_ticks`` ticks in a row (then, and in ``converge``, hpipm solves the bounded
     QP exactly: it breaks active-set cycles the clamp updates can fall into).
+
+    ``separation`` is the formation's (FlightConfig.controller_for sets it from
+    ``[formation.mpc_separation]``).
     """
 
     variant: Variant = "l1_knode_dw_mpc"
@@ -89,6 +112,7 @@ class ControllerSettings:
     floor_margin_m: float = bounded(0.03, ge=0.0, le=1.0)
     weights: MpcWeights = field(default_factory=MpcWeights)
     l1: L1Settings = field(default_factory=L1Settings)
+    separation: SeparationSettings = field(default_factory=SeparationSettings)
 
     @property
     def uses_l1(self) -> bool:

@@ -132,7 +132,7 @@ class TickBuilder:
         x_meas, u_last = ca.MX.sym("x", NX), ca.MX.sym("u_last", NU)
         a_prev, l1_in = ca.MX.sym("a_prev", 3), ca.MX.sym("l1", L1_SIZE)
         nb, ref = ca.MX.sym("nb", NX * self.capacity), ca.MX.sym("ref", 6 * (n + 1))
-        clamp = ca.MX.sym("clamp", n * NU)
+        clamp = ca.MX.sym("clamp", len(ocp.bounded_index()))
         phi, cold, age, yaw, t_meas, fresh = (scal[i] for i in range(len(SCALARS)))
 
         l1_new, a_sigma = l1_in, ca.MX.zeros(3)
@@ -156,7 +156,7 @@ class TickBuilder:
         shifted = ocp.shift(w_prev, phi)
         reset = ca.logic_or(cold > 0.5, self._off_manifold(shifted))
         w_bar = ca.if_else(reset, w_cold, shifted, True)
-        warm_clamp = ca.if_else(reset, ca.MX.zeros(n * NU), clamp)
+        warm_clamp = ca.if_else(reset, ca.DM(ocp.clamp_start()), clamp)
         qp = ocp.qp_terms(w_bar, x0, p, resting)
         d, clamp_next, changes = self.kkt.solve(
             qp["a"], qp["g"], qp["r0"], qp["gap"], qp["lo"], qp["hi"], warm_clamp
