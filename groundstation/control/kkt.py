@@ -56,15 +56,23 @@ class ClampedKkt:
         )
 
     def solve(self, a_mat, g, r0, gap, lo, hi, clamp):
-        """(d, clamp_next, changes) for the QP terms of OcpBuilder.qp_terms (MX)."""
-        n_w = self.n_w
-        m = ca.fabs(clamp)
-        bound = 0.5 * (1.0 + clamp) * hi + 0.5 * (1.0 - clamp) * lo  # where m = 1
+        """(d, clamp_next, changes) for the QP terms of OcpBuilder.qp_terms (MX). ``clamp``
+        holds one entry per bounded variable, then one per separation row (1: active)."""
+        n_w, n_b, n_rows = self.n_w, len(self.index), self.sep.n_rows
+        clamp_b, active = clamp[:n_b], clamp[n_b:]
+        m = ca.fabs(clamp_b)
+        bound = 0.5 * (1.0 + clamp_b) * hi + 0.5 * (1.0 - clamp_b) * lo  # where m = 1
         e = ca.MX(self.select)
-        f = 1.0 - ca.mtimes(e.T, m)  # 0 at the clamped inputs, 1 elsewhere (n_w)
+        f = 1.0 - ca.mtimes(e.T, m)  # 0 at the clamped variables, 1 elsewhere (n_w)
         z = ca.mtimes(e.T, m * bound)
         fix_x0 = ca.horzcat(ca.MX.eye(NX), ca.MX(NX, n_w - NX))
+        n_dyn = a_mat.shape[0] - n_rows
         a_eq = ca.vertcat(fix_x0, a_mat)
+        b = ca.vertcat(r0, gap)
+        if n_rows:  # an inactive separation row reads 0 = 0 (its multiplier is 0)
+            a_sep = ca.mtimes(ca.diag(active), a_mat[n_dyn:, :])
+            a_eq = ca.vertcat(fix_x0, a_mat[:n_dyn, :], a_sep)
+            b = ca.vertcat(r0, gap[:n_dyn], active * gap[n_dyn:])
         n_eq = a_eq.shape[0]
         h = ca.MX(ca.diag(self.hess))
         a_f = ca.mtimes(a_eq, ca.diag(f))
@@ -74,7 +82,6 @@ class ClampedKkt:
                 [a_f, -EPS * ca.MX.eye(n_eq)],
             ]
         )
-        b = ca.vertcat(r0, gap)
         rhs = ca.vertcat(-f * g, b - ca.mtimes(a_eq, z))
         order = self.order()
         solution = ca.MX(n_w + n_eq, 1)
@@ -83,14 +90,20 @@ class ClampedKkt:
         lam = solution[n_w:]
         mu = -ca.mtimes(e, h * d + g + ca.mtimes(a_eq.T, lam)) * m
         du = ca.mtimes(e, d)
-        upper, lower, free = clamp > 0.5, clamp < -0.5, 1.0 - m
+        upper, lower, free = clamp_b > 0.5, clamp_b < -0.5, 1.0 - m
         keep_up = upper * (mu >= -TOL_DUAL)
         keep_lo = lower * (mu <= TOL_DUAL)
         add_up = free * (du > hi + TOL_PRIMAL)
         add_lo = free * (du < lo - TOL_PRIMAL)
         clamp_next = keep_up + add_up - keep_lo - add_lo
+        if n_rows:  # row multiplier lam = -mu of n'p + s >= b: active while lam <= 0
+            rows = ca.mtimes(a_mat[n_dyn:, :], d)
+            rhs_rows = gap[n_dyn:]
+            stays = active * (lam[n_eq - n_rows :] <= TOL_DUAL)
+            joins = (1.0 - active) * (rows < rhs_rows - TOL_PRIMAL)
+            clamp_next = ca.vertcat(clamp_next, stays + joins)
         changes = ca.sum1(ca.fabs(clamp_next - clamp))
-        # the inputs within their bounds exactly (a certified free input is within TOL_PRIMAL)
+        # the bounded variables within their bounds exactly (certified: within TOL_PRIMAL)
         d_clipped = d + ca.mtimes(e.T, ca.fmin(ca.fmax(du, lo), hi) - du)
         return d_clipped, clamp_next, changes
 
@@ -107,17 +120,18 @@ class ClampedKkt:
             order += list(range(gap + k * NX, gap + (k + 1) * NX))  # dynamics multiplier k
             order += list(range((k + 1) * stride, (k + 1) * stride + NX))  # x_{k+1}
             for r in range(k * n_nb, (k + 1) * n_nb):  # separation rows of x_{k+1}
-                order += [sep.base + 2 * r, sep.base + 2 * r + 1, first_row + r]
+                order += [sep.base + r, first_row + r]
         return order
 
     def resolve_function(self, a_sparsity: ca.Sparsity) -> ca.Function:
         """(a, g, r0, gap, lo, hi, clamp, w_bar) -> (w, clamp_next, changes): the solve again
         with another clamp vector, on QP terms the per-tick function already computed."""
-        n_u = len(self.index)
+        n_u, n_rows = len(self.index), self.sep.n_rows
         a = ca.MX.sym("a", a_sparsity)
         g, r0 = ca.MX.sym("g", self.n_w), ca.MX.sym("r0", NX)
-        gap = ca.MX.sym("gap", self.n * NX + self.sep.n_rows)
-        lo, hi, clamp = ca.MX.sym("lo", n_u), ca.MX.sym("hi", n_u), ca.MX.sym("clamp", n_u)
+        gap = ca.MX.sym("gap", self.n * NX + n_rows)
+        lo, hi = ca.MX.sym("lo", n_u), ca.MX.sym("hi", n_u)
+        clamp = ca.MX.sym("clamp", n_u + n_rows)
         w_bar = ca.MX.sym("w_bar", self.n_w)
         d, clamp_next, changes = self.solve(a, g, r0, gap, lo, hi, clamp)
         return ca.Function(
@@ -129,6 +143,12 @@ class ClampedKkt:
         )
 
 
-def clamp_of(lam_x_inputs: np.ndarray, threshold: float = 1e-9) -> np.ndarray:
-    """The clamp vector of an input-bound multiplier vector (casadi's sign: + upper)."""
-    return np.where(lam_x_inputs > threshold, 1.0, np.where(lam_x_inputs < -threshold, -1.0, 0.0))
+def clamp_of(
+    lam_x_inputs: np.ndarray, lam_rows: np.ndarray | None = None, threshold: float = 1e-9
+) -> np.ndarray:
+    """The clamp vector of a bound multiplier vector (casadi's sign: + upper) and of the
+    separation rows' multipliers (nonzero: active)."""
+    bounds = np.where(lam_x_inputs > threshold, 1.0, np.where(lam_x_inputs < -threshold, -1.0, 0.0))
+    if lam_rows is None:
+        return bounds
+    return np.r_[bounds, (np.abs(lam_rows) > threshold).astype(float)]

@@ -50,8 +50,9 @@ _S = {name: i for i, name in enumerate(SCALARS)}
 
 @dataclass(frozen=True)
 class MpcPlan:
-    """A solved plan starting at t_s: w = [x_0, u_0, ..., x_N] (numpy, owned by the plan),
-    step step_s; ``clamp`` the active input bounds (+1 upper, -1 lower, 0 free; N * 4)."""
+    """A solved plan starting at t_s: w = [x_0, u_0, ..., x_N] then the separation slacks, if
+    any (numpy, owned by the plan), step step_s; ``clamp`` the active bounds (+1 upper, -1
+    lower, 0 free; N * 4 inputs, then the slacks) and separation rows (1 active)."""
 
     t_s: float
     w: np.ndarray
@@ -137,6 +138,7 @@ class Mpc:
         self._hess = builder.hessian()
         self._a_sparsity = functions.tick.sparsity_out("a")
         self._index = builder.bounded_index()
+        self._n_rows = builder.separation.n_rows
         self._lo, self._hi = builder.input_bounds()
         self._no_clamp = builder.clamp_start()
 
@@ -232,26 +234,38 @@ class Mpc:
                 return out["w"].copy(), out["clamp_next"].copy(), "inexact"
             return res["w"].copy(), res["clamp_next"].copy(), "inexact"
         t = self.io.arrays
-        solver = self.fn.hpipm
-        sol = solver(
-            h=self._hess,
-            g=t["g"],
-            a=ca.DM(self._a_sparsity, t["a"]),
-            lba=t["gap"],
-            uba=t["gap"],
-            lbx=t["lbx"],
-            ubx=t["ubx"],
-        )
-        if not solver.stats().get("success", False):
+        sol, success = self.general_qp()
+        if not success:
             if self.settings.mode == "rti":  # the tick's own solution: bounded, consistent
                 return out["w"].copy(), out["clamp_next"].copy(), "inexact"
             return None, None, "hpipm"
         x = np.asarray(sol["x"], dtype=float).ravel()
-        res["clamp"][:] = clamp_of(np.asarray(sol["lam_x"], dtype=float).ravel()[self._index])
+        lam_x = np.asarray(sol["lam_x"], dtype=float).ravel()[self._index]
+        lam_a = np.asarray(sol["lam_a"], dtype=float).ravel()
+        rows = lam_a[len(lam_a) - self._n_rows :] if self._n_rows else None
+        res["clamp"][:] = clamp_of(lam_x, rows)
         self.resolver.call()  # polish hpipm's active set and certify it
         if res["changes"][0] == 0.0:
             return res["w"].copy(), res["clamp_next"].copy(), "hpipm"
         return t["w_bar"] + x, res["clamp"].copy(), "hpipm"
+
+    def general_qp(self) -> tuple[dict, bool]:
+        """The last tick's bounded QP through hpipm (qrqp with separation rows): its solution
+        (casadi's dict: x the step d, lam_x, lam_a) and whether the solver succeeded."""
+        t = self.io.arrays
+        upper = t["gap"].copy()
+        if self._n_rows:  # the separation rows are inequalities: row d >= gap
+            upper[-self._n_rows :] = np.inf
+        sol = self.fn.hpipm(
+            h=self._hess,
+            g=t["g"],
+            a=ca.DM(self._a_sparsity, t["a"]),
+            lba=t["gap"],
+            uba=upper,
+            lbx=t["lbx"],
+            ubx=t["ubx"],
+        )
+        return sol, bool(self.fn.hpipm.stats().get("success", False))
 
     def _fallback(
         self,

@@ -1,7 +1,9 @@
 """The optimal control problem of paper eq. 3 and its Gauss-Newton QP, built in casadi.
 
 Decision variables w = [x_0, u_0, x_1, u_1, ..., x_{N-1}, u_{N-1}, x_N] (the order hpipm
-requires). Stage cost ||x_j - x_ref_j||_Q^2 + ||u_j - u_ref||_R^2, terminal
+requires), then, with separation constraints (``[formation.mpc_separation]``), one slack per
+stage and neighbour (groundstation/control/separation.py). Stage cost
+||x_j - x_ref_j||_Q^2 + ||u_j - u_ref||_R^2, terminal
 ||x_N - x_ref_N||_P^2 with P = terminal_scale * Q. The input is penalised against its
 reference (hover thrust corrected for the modelled disturbance, zero rates) rather than against
 zero, as practical implementations do. Dynamics x_{j+1} = RK4(model, x_j, u_j, step_s), with
@@ -180,8 +182,9 @@ class OcpBuilder:
 
     def clamp_start(self) -> np.ndarray:
         """The clamp vector of a fresh plan (groundstation/control/kkt.py): inputs free,
-        separation slacks s at their lower bound 0."""
-        return np.r_[np.zeros(self.n_stages * NU), self.separation.clamp_start()]
+        separation slacks at their lower bound 0, separation rows inactive."""
+        slacks, rows = self.separation.clamp_start()
+        return np.r_[np.zeros(self.n_stages * NU), slacks, rows]
 
     def shift(self, w_prev, phi):
         """Plan re-sampled phi steps later (0 <= phi <= 1): states interpolated, inputs held."""
@@ -227,7 +230,9 @@ class OcpBuilder:
 
             min 1/2 d' H d + g' d   s.t.  d_x0 = r0,  A d = gap,  lo <= d_u <= hi
 
-        with ``a`` the dynamics Jacobian rows [A_k B_k -I], ``lbx``/``ubx`` the same bounds on
+        (with separation constraints the last rows of A and gap are the separation rows,
+        inequalities A_s d >= gap_s, and lo, hi go on to bound the slacks' steps), with
+        ``a`` the dynamics Jacobian rows [A_k B_k -I], ``lbx``/``ubx`` the same bounds on
         all of w (hpipm's form), ``a_model`` the interaction now and ``u_ref`` the input
         reference. With ``resting`` (1: the vehicle rests on the floor) the first input's body
         rates are bounded to zero: a resting vehicle cannot tilt, and asking it to winds up
@@ -294,8 +299,17 @@ class OcpBuilder:
         n = self.n_stages
         sparsity = {"h": self.hessian().sparsity(), "a": a_sparsity}
         if self.separation.n_rows:  # the slack rows break hpipm's stage structure
-            return ca.conic("qp", "qrqp", sparsity, {"print_iter": False, "print_header": False,
-                                                     "error_on_fail": False, "max_iter": 200})
+            return ca.conic(
+                "qp",
+                "qrqp",
+                sparsity,
+                {
+                    "print_iter": False,
+                    "print_header": False,
+                    "error_on_fail": False,
+                    "max_iter": 200,
+                },
+            )
         return ca.conic(
             "qp",
             "hpipm",

@@ -59,12 +59,15 @@ class SeparationSettings:
     per stage and neighbour and softened by a slack s >= 0 with the exact (L1) penalty
     ``penalty_l1`` s plus ``penalty_l2`` s^2 (cost units per ellipsoid radius of violation),
     so the QP stays feasible. Radii 0 (the default): off. Set per formation, in the flight
-    setup's ``[formation.mpc_separation]``."""
+    setup's ``[formation.mpc_separation]``. ``neighbours``: how many of the closest
+    neighbours the constraints keep away from (at most ``max_neighbours``: the model may
+    carry more, for their downwash)."""
 
     xy_m: float = bounded(0.0, ge=0.0, le=5.0)
     z_m: float = bounded(0.0, ge=0.0, le=5.0)
     penalty_l1: float = bounded(2000.0, gt=0.0)
     penalty_l2: float = bounded(2000.0, gt=0.0)
+    neighbours: int = bounded(2, ge=1, le=8)
 
     @property
     def on(self) -> bool:

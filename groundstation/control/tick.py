@@ -132,7 +132,7 @@ class TickBuilder:
         x_meas, u_last = ca.MX.sym("x", NX), ca.MX.sym("u_last", NU)
         a_prev, l1_in = ca.MX.sym("a_prev", 3), ca.MX.sym("l1", L1_SIZE)
         nb, ref = ca.MX.sym("nb", NX * self.capacity), ca.MX.sym("ref", 6 * (n + 1))
-        clamp = ca.MX.sym("clamp", len(ocp.bounded_index()))
+        clamp = ca.MX.sym("clamp", len(ocp.clamp_start()))
         phi, cold, age, yaw, t_meas, fresh = (scal[i] for i in range(len(SCALARS)))
 
         l1_new, a_sigma = l1_in, ca.MX.zeros(3)
@@ -167,7 +167,7 @@ class TickBuilder:
             l1_new = ca.if_else(fresh * finite(x_meas) > 0.5, recorded, l1_new)
         outputs = {
             "w": w_bar + d,
-            "info": ca.vertcat(changes, ok_in, reset, ca.mmax(ca.fabs(qp["gap"]))),
+            "info": ca.vertcat(changes, ok_in, reset, ca.mmax(ca.fabs(qp["gap"][: n * NX]))),
             "a_model": qp["a_model"],
             "u_ref": qp["u_ref"],
             "a_sigma": a_sigma,
