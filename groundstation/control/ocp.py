@@ -270,8 +270,12 @@ class OcpBuilder:
             lbw += [lo[NU * k : NU * (k + 1)], -free]
             ubw += [hi[NU * k : NU * (k + 1)], free]
         if self.separation.n_rows:
+            blocks = [p[lay.neighbour(m)] for m in range(self.separation.n_nb)]
             sep_rows, sep_gap, sep_lo, sep_hi = self.separation.terms(
-                w_bar, lambda t: self._neighbours(p, t)
+                w_bar,
+                ca.horzcat(*[b[NB_POS] for b in blocks]),
+                ca.horzcat(*[b[NB_VEL] for b in blocks]),
+                ca.horzcat(*[b[NB_PRESENT] for b in blocks]),
             )
             rows.append(sep_rows)
             gaps.append(sep_gap)

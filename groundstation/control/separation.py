@@ -70,26 +70,56 @@ class SeparationRows:
         """Clamp entries of a fresh plan: the slacks at their lower bound 0, rows inactive."""
         return -np.ones(self.n_rows), np.zeros(self.n_rows)
 
-    def terms(self, w_bar, neighbours):
-        """(rows (n_rows, n_w) MX, right-hand sides, lo, hi (n_rows)) around plan w_bar, in
-        the step d = w - w_bar: rows d >= rhs, lo <= d_s <= hi; ``neighbours(t_ahead)`` gives
-        the neighbour symbols at t_ahead into the horizon (the first n_nb are the closest)."""
+    def row_function(self) -> ca.Function:
+        """(p_bar, q0, v, present, t_ahead, s_bar) -> (n, rhs): one row n' d_p + d_s >= rhs
+        in the step d around the plan's position p_bar and slack s_bar, for a neighbour at
+        q0 now moving at v (world, m and m/s), t_ahead [s] into the horizon (SX)."""
         s = self.settings
-        n_w = self.base + self.n_vars
+        p_bar, q0, v = ca.SX.sym("p_bar", 3), ca.SX.sym("q0", 3), ca.SX.sym("v", 3)
+        present, t_ahead, s_bar = ca.SX.sym("present"), ca.SX.sym("t"), ca.SX.sym("s_bar")
         scale = ca.DM([1.0 / s.xy_m, 1.0 / s.xy_m, 1.0 / s.z_m])
-        slacks = w_bar[self.base :]
-        rows, rhs = [], []
-        for k in range(1, self.n_stages + 1):
-            col = k * (NX + NU) + POS.start
-            pick = ca.DM(ca.Sparsity.triplet(3, n_w, [0, 1, 2], [col, col + 1, col + 2]), 1.0)
-            p_bar = w_bar[col : col + 3]
-            for m, nb in enumerate(neighbours(k * self.step_s)[: self.n_nb]):
-                r = (k - 1) * self.n_nb + m
-                u = scale * (p_bar - nb.position)
-                e = u / ca.sqrt(ca.sumsqr(u) + NORM_EPS**2)
-                normal = nb.present * scale * e  # absent: a row of its slack alone
-                b = ca.if_else(nb.present > 0.5, 1.0 + ca.dot(normal, nb.position), ABSENT_B)
-                own = ca.DM(ca.Sparsity.triplet(1, n_w, [0], [self.base + r]), 1.0)
-                rows.append(ca.mtimes(normal.T, ca.MX(pick)) + ca.MX(own))
-                rhs.append(b - ca.dot(normal, p_bar) - slacks[r])
-        return ca.vertcat(*rows), ca.vertcat(*rhs), -slacks, BIG - slacks
+        q = q0 + t_ahead * v
+        u = scale * (p_bar - q)
+        e = u / ca.sqrt(ca.sumsqr(u) + NORM_EPS**2)
+        normal = present * scale * e  # absent: a row of its slack alone
+        b = ca.if_else(present > 0.5, 1.0 + ca.dot(normal, q), ABSENT_B)
+        return ca.Function(
+            "separation_row",
+            [p_bar, q0, v, present, t_ahead, s_bar],
+            [normal, b - ca.dot(normal, p_bar) - s_bar],
+        )
+
+    def position_index(self) -> np.ndarray:
+        """(n_rows, 3): where in w the position of each row's stage sits."""
+        stride, m = NX + NU, self.n_nb
+        stages = np.repeat(np.arange(1, self.n_stages + 1), m)
+        return (stages * stride + POS.start)[:, None] + np.arange(3)[None, :]
+
+    def terms(self, w_bar, position, velocity, present):
+        """(rows (n_rows, n_w) MX, right-hand sides, lo, hi (n_rows)) around plan w_bar, in
+        the step d = w - w_bar: rows d >= rhs, lo <= d_s <= hi. ``position``, ``velocity``
+        (3, M) and ``present`` (1, M) are the n_nb closest neighbours' now (the first n_nb
+        neighbour slots of groundstation/control/ocp.py's ParamLayout), carried at constant
+        velocity over the horizon. One mapped SX function computes every row."""
+        n_rows, n_w = self.n_rows, self.base + self.n_vars
+        index = self.position_index()
+        p_bar = ca.reshape(w_bar[index.ravel().tolist()], 3, n_rows)
+        stages = self.n_stages
+        t_ahead = ca.DM(np.repeat(self.step_s * np.arange(1, stages + 1), self.n_nb)).T
+        s_bar = w_bar[self.base :]
+        normal, rhs = self.row_function().map(n_rows)(
+            p_bar,
+            ca.repmat(position, 1, stages),
+            ca.repmat(velocity, 1, stages),
+            ca.repmat(present, 1, stages),
+            t_ahead,
+            s_bar.T,
+        )
+        # row r holds n_r at its stage's position columns and 1 at its slack's column
+        rows = np.repeat(np.arange(n_rows), 4)
+        cols = np.c_[index, self.base + np.arange(n_rows)].ravel()
+        ccs = np.lexsort((rows, cols))  # casadi's nonzero order: by column, then row
+        sparsity = ca.Sparsity.triplet(n_rows, n_w, rows[ccs].tolist(), cols[ccs].tolist())
+        values = ca.reshape(ca.vertcat(normal, ca.DM.ones(1, n_rows)), 4 * n_rows, 1)
+        matrix = ca.MX(sparsity, values[ccs.tolist()])
+        return matrix, rhs.T, -s_bar, BIG - s_bar
