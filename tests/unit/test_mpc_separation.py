@@ -97,3 +97,35 @@ def test_a_neighbour_inside_the_ellipsoid_never_breaks_the_solve(neighbour, mode
     inside = np.isfinite(neighbour).all() and np.linalg.norm(neighbour[:3] - START[:3]) < 0.1
     if inside and mode == "converge":  # from rest, the first 0.1 s cannot leave it: slacks pay
         assert slacks[0] > 0.0
+
+
+def test_each_row_is_the_tangent_half_space_at_its_stage():
+    """The assembled rows against the formula, row by row: n = D e at the stage's position
+    columns and 1 at the row's slack, rhs = 1 + n'q - n'p_bar - s_bar (separation.py)."""
+    import casadi as ca
+
+    from groundstation.control.separation import SeparationRows
+    from models.state import NU, NX
+
+    sep = SeparationSettings(xy_m=0.15, z_m=0.25, neighbours=2)
+    rows = SeparationRows(4, 2, sep, 0.1)
+    rng = np.random.default_rng(3)
+    w_bar = rng.normal(size=rows.base + rows.n_vars)
+    pos, vel = rng.normal(size=(3, 2)), rng.normal(size=(3, 2))
+    present = np.array([[1.0, 0.0]])
+    matrix, rhs, lo, hi = rows.terms(ca.DM(w_bar), ca.DM(pos), ca.DM(vel), ca.DM(present))
+    a, b = np.array(ca.evalf(ca.densify(matrix))), np.array(ca.evalf(rhs)).ravel()
+    scale = np.r_[1 / sep.xy_m, 1 / sep.xy_m, 1 / sep.z_m]
+    for k in range(1, 5):
+        col = k * (NX + NU)
+        for m in range(2):
+            r = (k - 1) * 2 + m
+            q = pos[:, m] + 0.1 * k * vel[:, m]
+            u = scale * (w_bar[col : col + 3] - q)
+            n = present[0, m] * scale * u / np.sqrt(u @ u + 1e-6)
+            expect = np.zeros(rows.base + rows.n_vars)
+            expect[col : col + 3], expect[rows.base + r] = n, 1.0
+            assert np.allclose(a[r], expect, atol=1e-12)
+            rhs_r = (1 + n @ q if m == 0 else -500.0) - n @ w_bar[col : col + 3]
+            assert np.isclose(b[r], rhs_r - w_bar[rows.base + r], atol=1e-12)
+    assert np.allclose(np.array(ca.evalf(lo)).ravel(), -w_bar[rows.base :])
