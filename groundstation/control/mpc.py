@@ -51,8 +51,9 @@ _S = {name: i for i, name in enumerate(SCALARS)}
 
 @dataclass(frozen=True)
 class MpcPlan:
-    """A solved plan starting at t_s: w = [x_0, u_0, ..., x_N] (numpy, owned by the plan),
-    step step_s; ``clamp`` the active input bounds (+1 upper, -1 lower, 0 free; N * 4)."""
+    """A solved plan starting at t_s: w = [x_0, u_0, ..., x_N] then the separation slacks, if
+    any (numpy, owned by the plan), step step_s; ``clamp`` the active bounds (+1 upper, -1
+    lower, 0 free; N * 4 inputs, then the slacks) and separation rows (1 active)."""
 
     t_s: float
     w: np.ndarray
@@ -66,7 +67,8 @@ class MpcPlan:
         flat = np.asarray(self.w, dtype=float).ravel()
         n = self.n_stages
         body = flat[: n * (NX + NU)].reshape(n, NX + NU)
-        return np.vstack([body[:, :NX], flat[n * (NX + NU) :]]), body[:, NX:]
+        last = flat[n * (NX + NU) : n * (NX + NU) + NX]  # separation slacks follow x_N
+        return np.vstack([body[:, :NX], last]), body[:, NX:]
 
     @property
     def states(self) -> np.ndarray:
@@ -136,9 +138,10 @@ class Mpc:
         # (casadi 3.8), and its generated code does not load (casadi_hpipm_dense_transfer)
         self._hess = builder.hessian()
         self._a_sparsity = functions.tick.sparsity_out("a")
-        self._index = builder.input_index()
+        self._index = builder.bounded_index()
+        self._n_rows = builder.separation.n_rows
         self._lo, self._hi = builder.input_bounds()
-        self._no_clamp = np.zeros(self.n * NU)
+        self._no_clamp = builder.clamp_start()
 
     def hover_input(self, u_ref: np.ndarray | None) -> np.ndarray:
         """Hover thrust (the input reference when known, else m g within bounds), zero rates."""
@@ -226,26 +229,38 @@ class Mpc:
                 return out["w"].copy(), out["clamp_next"].copy(), "inexact"
             return res["w"].copy(), res["clamp_next"].copy(), "inexact"
         t = self.io.arrays
-        solver = self.fn.hpipm
-        sol = solver(
-            h=self._hess,
-            g=t["g"],
-            a=ca.DM(self._a_sparsity, t["a"]),
-            lba=t["gap"],
-            uba=t["gap"],
-            lbx=t["lbx"],
-            ubx=t["ubx"],
-        )
-        if not solver.stats().get("success", False):
+        sol, success = self.general_qp()
+        if not success:
             if self.settings.mode == "rti":  # the tick's own solution: bounded, consistent
                 return out["w"].copy(), out["clamp_next"].copy(), "inexact"
             return None, None, "hpipm"
         x = np.asarray(sol["x"], dtype=float).ravel()
-        res["clamp"][:] = clamp_of(np.asarray(sol["lam_x"], dtype=float).ravel()[self._index])
+        lam_x = np.asarray(sol["lam_x"], dtype=float).ravel()[self._index]
+        lam_a = np.asarray(sol["lam_a"], dtype=float).ravel()
+        rows = lam_a[len(lam_a) - self._n_rows :] if self._n_rows else None
+        res["clamp"][:] = clamp_of(lam_x, rows)
         self.resolver.call()  # polish hpipm's active set and certify it
         if res["changes"][0] == 0.0:
             return res["w"].copy(), res["clamp_next"].copy(), "hpipm"
         return t["w_bar"] + x, res["clamp"].copy(), "hpipm"
+
+    def general_qp(self) -> tuple[dict, bool]:
+        """The last tick's bounded QP through hpipm (qrqp with separation rows): its solution
+        (casadi's dict: x the step d, lam_x, lam_a) and whether the solver succeeded."""
+        t = self.io.arrays
+        upper = t["gap"].copy()
+        if self._n_rows:  # the separation rows are inequalities: row d >= gap
+            upper[-self._n_rows :] = np.inf
+        sol = self.fn.hpipm(
+            h=self._hess,
+            g=t["g"],
+            a=ca.DM(self._a_sparsity, t["a"]),
+            lba=t["gap"],
+            uba=upper,
+            lbx=t["lbx"],
+            ubx=t["ubx"],
+        )
+        return sol, bool(self.fn.hpipm.stats().get("success", False))
 
     def _fallback(
         self,
