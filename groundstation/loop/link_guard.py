@@ -15,7 +15,7 @@ The link process owns what must survive a controller crash. Per vehicle, every l
   motion-capture state with an integral on the height error (so a hover thrust that was
   wrong is corrected instead of held: one 1.8 x the weight lifted a vehicle to 3.7 m in a
   dry-run), never above ``free_hover_max`` of the weight with nobody above it (no downwash
-  to carry), and never held above 0.6 of the weight when the height says less; at its
+  to carry), and free to go down to 0.6 of the weight when the height asks for less; at its
   height it first moves sideways by its ``leave_xy`` (out of
   the stack, tilting at most ``max_tilt_rad``), then holds until the column below it is
   clear, then sinks at ``sink_m_s`` to the floor, then cuts. Latched until the vehicle is
