@@ -17,8 +17,9 @@ pose ``dt`` seconds earlier:
   estimate (position + velocity x dt) puts it, or implies a speed above ``max_speed_m_s``
   (the envelope grows with dt: after an occlusion a larger move is flyable);
 - ``swap``: a pose off the estimate that lands within ``swap_radius_m`` of another vehicle's
-  last position (two rigid bodies exchanged by the mocap system; the caller passes the
-  others' positions), whatever the time since the last pose;
+  last position, or nearer to it than to the estimate (two rigid bodies exchanged by the
+  mocap system; the caller passes the others' positions), whatever the time since the last
+  pose;
 - ``flip``: the attitude turned by more than ``max_rate_rad_s dt + slack_rad`` (a symmetric
   marker set solved the wrong way round).
 
@@ -26,7 +27,13 @@ A rejected pose leaves the estimate unchanged and is counted; the caller publish
 vehicle as unseen (``valid = False``). A gate that kept rejecting would lock the estimate
 out forever if the last accepted pose was the wrong one, so after ``reacquire_s`` of
 rejections the next pose is accepted as a fresh start (zero velocity, counted in
-``reacquired``). By then the supervisor's staleness rule has already acted.
+``reacquired``). By then the supervisor's staleness rule has already acted. A swapped body
+is never reacquired: neither a swap, nor (after rejections or a gap) a pose nearer another
+vehicle's last position than the vehicle's own: it is the other vehicle's body (which moves
+on from where it was last accepted, so the swap test alone lets it through after a while),
+and a track restarted on it flies the vehicle on the other's state (in the fault matrix a 1
+s swap in the two-stack so made the top vehicle climb 0.5-0.7 m). The vehicle stays unseen,
+as an occluded one, until a pose nearer its own last position comes.
 
 Quaternions are ``[qx, qy, qz, qw]`` (body to world); positions world frame [m].
 """
@@ -123,7 +130,10 @@ def update(
     p, q = _vec3(position_m), _quat(q_xyzw)
     if track is None:
         return Update(Track(float(t_s), p, ZERO3, q), True)
+    others_m = [_vec3(o) for o in others_m]
     if t_s - track.t_s > settings.max_gap_s:  # a fresh start; after rejections, a reacquisition
+        if _anothers(settings, p, track.position_m, others_m):
+            return _rejected(track, t_s, "swap", "another vehicle's body after a gap")
         again = track.reacquired + (not math.isnan(track.rejected_since_s))
         return Update(Track(float(t_s), p, ZERO3, q, track.rejected, again), True)
     dt = t_s - track.t_s
@@ -132,18 +142,35 @@ def update(
     reason, detail = _gate(settings, track, dt, p, q, others_m)
     if reason:
         since = track.rejected_since_s
-        if not math.isnan(since) and t_s - since >= settings.reacquire_s:
+        anothers = reason == "swap" or _anothers(settings, p, track.position_m, others_m)
+        if not anothers and not math.isnan(since) and t_s - since >= settings.reacquire_s:
             fresh = Track(float(t_s), p, ZERO3, q, track.rejected, track.reacquired + 1)
             return Update(fresh, True, reason, f"{detail}; reacquired after {t_s - since:.2f} s")
-        since = t_s if math.isnan(since) else since
-        return Update(replace(track, rejected=track.rejected + 1, rejected_since_s=since),
-                      False, reason, detail)  # fmt: skip
+        return _rejected(track, t_s, reason, detail)
     a = dt / (dt + settings.tau_s)
     v = tuple(
         v0 + a * ((pi - p0) / dt - v0)
         for pi, p0, v0 in zip(p, track.position_m, track.velocity_m_s, strict=True)
     )
     return Update(Track(float(t_s), p, v, q, track.rejected, track.reacquired), True)
+
+
+def _rejected(track: Track, t_s: float, reason: str, detail: str) -> Update:
+    since = t_s if math.isnan(track.rejected_since_s) else track.rejected_since_s
+    return Update(replace(track, rejected=track.rejected + 1, rejected_since_s=since),
+                  False, reason, detail)  # fmt: skip
+
+
+def _onto_other(settings, p: Vec3, others_m) -> bool:
+    return any(math.dist(p, other) < settings.swap_radius_m for other in others_m)
+
+
+def _anothers(settings, p: Vec3, own: Vec3, others_m) -> bool:
+    """A pose off the vehicle's own last position that is on, or nearer to, another's."""
+    mine = math.dist(p, own)
+    return mine > settings.slack_m and (
+        _onto_other(settings, p, others_m) or any(math.dist(p, o) < mine for o in others_m)
+    )
 
 
 def _gate(settings, track: Track, dt: float, p: Vec3, q: Quat, others_m) -> tuple[str, str]:
@@ -153,10 +180,8 @@ def _gate(settings, track: Track, dt: float, p: Vec3, q: Quat, others_m) -> tupl
     )
     miss = math.dist(p, predicted)
     moved = f"moved {step:.3f} m in {dt * 1e3:.1f} ms"
-    if miss > settings.slack_m and any(
-        math.dist(p, _vec3(other)) < settings.swap_radius_m for other in others_m
-    ):
-        return "swap", f"{moved} onto another vehicle"
+    if _anothers(settings, p, predicted, others_m):
+        return "swap", f"{moved} onto (or nearer to) another vehicle"
     allowed = 0.5 * settings.max_accel_m_s2 * dt * dt + settings.slack_m
     if miss > allowed or step > settings.max_speed_m_s * dt + settings.slack_m:
         return "jump", f"{moved} ({miss:.3f} m off the estimate)"

@@ -77,18 +77,44 @@ def test_a_swap_onto_another_vehicle_and_a_flip_are_named():
     assert all(u.accepted for u in turn)
 
 
-def test_a_persistent_swap_is_rejected_until_reacquire_s_then_restarts_the_track():
-    below = (0.0, 0.0, 0.8)
+def test_a_persistent_jump_is_rejected_until_reacquire_s_then_restarts_the_track():
+    away = (6.0, 0.0, 1.0)  # the last accepted pose was the wrong one: no flyable move
     n_bad = math.ceil(S.reacquire_s / DT) + 2
-    poses = [((0.0, 0.0, 1.0), UP)] * 5 + [(below, UP)] * n_bad
-    ups = fly(S, poses, others=[below])
+    poses = [((0.0, 0.0, 1.0), UP)] * 5 + [(away, UP)] * n_bad
+    ups = fly(S, poses)
     first_ok = next(i for i, u in enumerate(ups[5:]) if u.accepted)
     assert first_ok * DT == pytest.approx(S.reacquire_s, abs=1.5 * DT)
-    assert all(u.reason == "swap" for u in ups[5 : 5 + first_ok])
+    assert all(u.reason == "jump" for u in ups[5 : 5 + first_ok])
     restart = ups[5 + first_ok].track
-    assert restart.position_m == below and restart.velocity_m_s == (0.0, 0.0, 0.0)
+    assert restart.position_m == away and restart.velocity_m_s == (0.0, 0.0, 0.0)
     assert restart.reacquired == 1 and restart.rejected == first_ok
     assert math.isnan(restart.rejected_since_s)
+
+
+def test_a_persistent_swap_is_never_reacquired():
+    """A pose on another vehicle's last position stays refused however long it lasts (a
+    track restarted on it would fly the vehicle on the other's state); the first pose off
+    the other vehicle is taken again."""
+    below = (0.0, 0.0, 0.8)
+    n_bad = 3 * math.ceil(S.reacquire_s / DT)
+    poses = [((0.0, 0.0, 1.0), UP)] * 5 + [(below, UP)] * n_bad
+    ups = fly(S, poses, others=[below])
+    assert not any(u.accepted for u in ups[5:]) and all(u.reason == "swap" for u in ups[5:])
+    back = est.update(S, ups[-1].track, (5 + n_bad) * DT, (0.0, 0.0, 1.0), UP)
+    assert back.accepted and back.track.position_m == (0.0, 0.0, 1.0)
+
+
+def test_a_swapped_body_moving_off_the_others_last_position_stays_refused():
+    """The other vehicle sinks away from where it was last accepted (it is unseen too): the
+    swapped pose leaves the swap radius, but stays nearer the other's last position than
+    this vehicle's own, so it is never reacquired."""
+    mine, theirs = (0.0, 0.0, 1.0), (0.0, 0.0, 0.7)
+    n_bad = 3 * math.ceil(S.reacquire_s / DT)
+    sinking = [((0.0, 0.0, 0.7 - 0.3 * DT * k), UP) for k in range(n_bad)]
+    ups = fly(S, [(mine, UP)] * 5 + sinking, others=[theirs])
+    assert not any(u.accepted for u in ups[5:]) and all(u.reason == "swap" for u in ups[5:])
+    assert math.dist(ups[-1].track.position_m, mine) == 0.0  # the estimate stays its own
+    assert 0.7 - sinking[-1][0][2] > 5 * S.swap_radius_m  # far outside the swap radius
 
 
 def test_the_jump_envelope_grows_with_the_time_since_the_last_pose():
