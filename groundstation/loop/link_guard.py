@@ -20,7 +20,9 @@ The link process owns what must survive a controller crash. Per vehicle, every l
   ``blind_fraction`` of the hover thrust (the hover thrust itself for a vehicle that was
   last seen above another: it holds rather than sinks onto it), for at most
   ``blind_window_s`` (the restart window of the mocap and bus processes), then the guided
-  descent if a state came back, else cut.
+  descent if a state came back, else cut; a vehicle still above another (its last seen
+  position against the others' newest) is not cut onto it: it holds on for at most
+  ``blind_hold_s`` while the one below leaves its column.
 
 On the ground (arm, disarm, done) a silent controller means zero thrust; before ``connect``
 ends nothing is sent. A (re)started guard counts silence from its own start, so a restarted
@@ -50,6 +52,7 @@ class GuardSettings:
     column_radius_m: float = 0.15  # a vehicle closer than this horizontally is in the column
     blind_fraction: float = 0.92  # blind descent thrust / hover thrust
     blind_window_s: float = 0.6  # longest blind descent before cutting [s]
+    blind_hold_s: float = 2.0  # longest blind hold above another vehicle before cutting [s]
     state_stale_s: float = 0.05  # a state older than this is no guide [s]
     kp_z: float = 6.0  # [1/s^2]
     kv_z: float = 4.0  # [1/s]
@@ -263,10 +266,11 @@ class LinkGuard:
             if math.isnan(g.blind_since_s):
                 g.blind_since_s = now_s
                 g.events.append("no state: blind descent")
-            if now_s - g.blind_since_s > s.blind_window_s:
-                return self._cut(g, f"no state for {s.blind_window_s:g} s: cut")
             # sink only with nobody below (as last seen); above another vehicle, hold
             below = own is not None and not column_clear(own[1], others, s.column_radius_m)
+            blind_s = now_s - g.blind_since_s
+            if blind_s > (s.blind_hold_s if below else s.blind_window_s):
+                return self._cut(g, f"no state for {blind_s:.2f} s: cut")
             fraction = 1.0 if below else s.blind_fraction
             return Sent(fraction * hover, ZERO_RATES, "failsafe", "blind")
         g.blind_since_s = math.nan

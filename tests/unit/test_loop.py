@@ -322,3 +322,26 @@ def test_a_resting_vehicle_lifts_off_gently(loop):
     assert later.thrust_n == pytest.approx(1.5 * 0.034 * 9.81), "the limit ramps up"
     flying = lp.tick(10.3, obs(z=0.2, t_s=10.3), [], "takeoff", 9.0, True, "ok")
     assert flying.thrust_n == pytest.approx(0.62)
+
+
+def test_blind_a_vehicle_above_another_is_not_cut_onto_it_before_the_hold_ends():
+    """Past the blind window a vehicle nobody is under is cut; one still above another (as
+    last seen, against the other's newest state) holds on until blind_hold_s, and is cut at
+    once when the one below has left its column."""
+    g = guard(blind_window_s=0.5, blind_hold_s=2.0)
+    for v in ("cf1", "cf2"):
+        g.command_arrived(v, 1.0, 0.4, 0.4)
+    above, below = obs(z=1.0, t_s=0.9).x, obs(z=0.8, t_s=0.9).x
+    g.decide("cf1", 1.2, None, (0.9, above), [below], "trajectory", "ok")
+    g.decide("cf2", 1.2, None, (0.9, below), [above], "trajectory", "ok")
+    assert g.decide("cf2", 1.8, None, (0.9, below), [above], "trajectory", "ok").mode == "cut"
+    held = g.decide("cf1", 1.8, None, (0.9, above), [below], "trajectory", "ok")
+    assert held.mode == "blind" and held.thrust_n == pytest.approx(0.4)
+    assert g.decide("cf1", 3.1, None, (0.9, above), [below], "trajectory", "ok").mode == "blind"
+    assert g.decide("cf1", 3.3, None, (0.9, above), [below], "trajectory", "ok").mode == "cut"
+    g2 = guard(blind_window_s=0.5, blind_hold_s=2.0)
+    g2.command_arrived("cf1", 1.0, 0.4, 0.4)
+    g2.decide("cf1", 1.2, None, (0.9, above), [below], "trajectory", "ok")
+    left = obs(z=0.8, x=0.5, t_s=1.7).x  # the one below has moved out of the column
+    assert g2.decide("cf1", 1.6, None, (0.9, above), [left], "trajectory", "ok").mode == "blind"
+    assert g2.decide("cf1", 1.8, None, (0.9, above), [left], "trajectory", "ok").mode == "cut"
