@@ -32,6 +32,9 @@ COLUMN_RADIUS_M = 0.25
 """A neighbour closer than this horizontally and lower is in the vehicle's downwash column."""
 COLUMN_WAIT_S = 20.0
 RESTING_M = 0.03
+OWN_STALE_FACTOR = 0.5
+"""The own state older than this x supervisor.mocap_stale_s: no solve, the link guard flies
+(the controller process's ``own_stale_s``, and the supervised simulator's)."""
 LIFTOFF_THRUST = 1.3
 LIFTOFF_RAMP_PER_S = 1.0
 """On the floor (within RESTING_M of it) the thrust is held to LIFTOFF_THRUST x weight, rising

@@ -28,7 +28,7 @@ from groundstation.control.reference import ReferenceTable
 from groundstation.control.warmup import warm_solve_p95
 from groundstation.loop.radio_loop import RadioLoop
 from groundstation.loop.ticker import Ticker
-from groundstation.loop.vehicle_loop import VehicleLoop
+from groundstation.loop.vehicle_loop import OWN_STALE_FACTOR, VehicleLoop
 from groundstation.messages import (
     CommandBatch,
     ControlDiagnostics,
@@ -38,8 +38,6 @@ from groundstation.messages import (
 from groundstation.processes.common import ProcessContext, main_of
 from groundstation.processes.team_view import TeamView
 
-OWN_STALE_FACTOR = 0.5
-"""The own state older than this x supervisor.mocap_stale_s: no solve, the link guard flies."""
 VIEW_PERIOD_S = 0.05
 TIMING_PERIOD_S = 0.1
 

@@ -1,0 +1,201 @@
+"""Fault matrix in the in-process simulation: the faults that need no processes, injected at
+the edges the real ones hit (groundstation.sim_faults: mocap frames, radio links, controller
+steps, the plant) into the supervised simulation (groundstation.sim_safety: the supervisor's
+rules, the launcher's sequence, the link guards, the emergency-stop watchdog notifications).
+
+The two-stack of the process tests (tests/processes/configs/kill_istack.toml: cf1 0.3 m above
+cf3, 200 Hz), each fault 1 s into the formation hold. Every flight asserts from its log
+(models.flightlog.outcome, plant truth): no two vehicle centres closer than 0.1 m (the
+plant's collision event fires only under 0.05 m) and no collision event, nobody more than
+0.3 m above its height at the fault, everyone on the floor at the end, and a touchdown no
+faster than IMPACT_M_S for every vehicle not cut in the air; then which vehicles were acted
+on, and how.
+"""
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from groundstation.config import load_config
+from groundstation.sim import simulate
+from groundstation.sim_faults import Fault
+from models.flightlog import outcome, read_flight_log
+
+pytestmark = pytest.mark.slow  # a few seconds per flight
+
+CONFIG = Path(__file__).parents[1] / "processes" / "configs" / "kill_istack.toml"
+T_FAULT_S = 4.5
+"""1 s into the formation hold: connect (one verdict period), arm 0.5 s, take-off 3 s."""
+IMPACT_M_S = 1.2
+"""A landing ends with the motors cut within 5 cm of the floor (the loop's and the guard's
+on_floor): sqrt(2 g 0.05) = 0.99 m/s, plus the guided sink speed, 0.25 m/s; a vehicle cut in
+the air falls at 3-4 m/s from the stack's heights."""
+
+
+@dataclass
+class Flight:
+    tracks: dict
+    events: list
+    floors: dict
+
+    def kinds(self, kind, source="", after_s=T_FAULT_S):
+        return [e for e in self.events
+                if e.kind == kind and e.source.startswith(source) and e.t_s >= after_s]  # fmt: skip
+
+    def details(self, kind, source=""):
+        return " | ".join(e.detail for e in self.kinds(kind, source))
+
+    def cut_in_air(self) -> set[str]:
+        """Vehicles cut more than 0.1 m above their floor (a landing's own cut is not one)."""
+        out = set()
+        for e in self.kinds("vehicle_cut"):
+            if outcome.heights_at(self.tracks, e.t_s)[e.vehicle] > self.floors[e.vehicle] + 0.1:
+                out.add(e.vehicle)
+        return out
+
+    def reasons(self) -> str:
+        """Every verdict change's reasons and actions after the fault."""
+        return " | ".join(e.detail for e in self.events
+                          if e.kind.startswith("verdict_") and e.t_s >= T_FAULT_S)  # fmt: skip
+
+    def phases(self):
+        return [e.detail.split(":")[0] for e in self.events if e.kind == "phase"]
+
+
+def fly(tmp_path, *faults) -> Flight:
+    cfg = load_config(CONFIG)
+    simulate(cfg, seed=1, log_dir=tmp_path, faults=faults, supervise=True)
+    log = read_flight_log(tmp_path)
+    floors = {v: cfg.vehicles[v].pad_m[2] for v in cfg.vehicle_names}
+    flight = Flight(outcome.truth(log), log.events(), floors)
+    hold = next(e.t_s for e in flight.events if "-> formation_hold" in e.detail)
+    assert hold < T_FAULT_S - 0.5 < T_FAULT_S < hold + 4.0, hold  # the fault hits the hold
+    return flight
+
+
+def assert_safe(flight: Flight, hard=frozenset()):
+    """The fault matrix's outcome; ``hard``: vehicles allowed a fall (cut in the air)."""
+    tracks = flight.tracks
+    assert outcome.closest_approach(tracks) > 0.1, outcome.closest_approach(tracks)
+    assert not flight.kinds("collision", after_s=0.0)
+    assert outcome.worst_climb(tracks, T_FAULT_S) < 0.3, outcome.highest_after(tracks, T_FAULT_S)
+    assert outcome.on_the_floor(tracks, flight.floors), outcome.final_heights(tracks)
+    soft = {v: t for v, t in tracks.items() if v not in hard}
+    assert outcome.worst_impact_speed(soft, flight.floors) < IMPACT_M_S
+    assert flight.cut_in_air() <= set(hard), flight.cut_in_air()
+    assert flight.phases()[-1] == "disarm -> done"
+
+
+def test_the_supervised_simulation_flies_the_flight_without_acting(tmp_path):
+    flight = fly(tmp_path)
+    assert_safe(flight)
+    assert flight.phases() == ["connect -> arm", "arm -> takeoff", "takeoff -> formation_hold",
+                               "formation_hold -> trajectory", "trajectory -> land",
+                               "land -> disarm", "disarm -> done"]  # fmt: skip
+    assert not flight.kinds("link_failsafe", after_s=0.0)
+    assert [e.kind for e in flight.kinds("verdict_ok", after_s=0.0)] == ["verdict_ok"]
+
+
+def test_a_short_mocap_dropout_descends_blind_then_lands_the_team_apart(tmp_path):
+    flight = fly(tmp_path, Fault("mocap_dropout", T_FAULT_S, 0.2))
+    assert_safe(flight)
+    staleness = flight.details("verdict_land", "supervisor")
+    assert "cf1: no valid mocap" in staleness and "cf3: no valid mocap" in staleness
+    assert "formation_hold -> abort" in flight.phases()
+    blind = {e.vehicle for e in flight.kinds("link_failsafe") if "blind" in e.detail}
+    assert blind == {"cf1", "cf3"}
+
+
+def test_a_2s_mocap_dropout_cuts_only_the_vehicle_with_nobody_under_it(tmp_path):
+    """Blind for 2 s: the bottom vehicle sinks for the blind window, then is cut (it falls
+    from 0.7 m); the top one, still above it as last seen, holds on instead of being cut
+    onto it, and lands guided once mocap is back."""
+    flight = fly(tmp_path, Fault("mocap_dropout", T_FAULT_S, 2.0))
+    assert_safe(flight, hard={"cf3"})
+    assert flight.cut_in_air() == {"cf3"}
+    assert "no state for 0.60 s: cut" in flight.details("link_failsafe", "link-radio_b")
+    assert "landed: motors off" in flight.details("link_failsafe", "link-radio_a")
+
+
+@pytest.mark.parametrize("vehicle", ["cf1", "cf3"])
+def test_one_body_occluded_for_1s(tmp_path, vehicle):
+    """The occluded vehicle flies blind; the top one holds above the other until it is seen
+    again and lands guided; the bottom one, nobody under it, is cut after the blind window.
+    The team lands on the staleness rule."""
+    flight = fly(tmp_path, Fault("occlusion", T_FAULT_S, 1.0, vehicle))
+    hard = {"cf3"} if vehicle == "cf3" else set()
+    assert_safe(flight, hard=hard)
+    assert flight.cut_in_air() == hard
+    assert f"{vehicle}: no valid mocap" in flight.details("verdict_land", "supervisor")
+    assert {e.vehicle for e in flight.kinds("link_failsafe") if "blind" in e.detail} == {vehicle}
+    assert f"{vehicle}: occluded in" in flight.reasons()
+
+
+def test_20_percent_packet_loss_on_one_vehicle_warns_about_it_alone(tmp_path):
+    flight = fly(tmp_path, Fault("packet_loss", T_FAULT_S, 2.0, "cf3", 0.2))
+    assert_safe(flight)
+    warned = flight.details("verdict_warn", "supervisor")
+    assert "cf3: link ack ratio" in warned and "cf1:" not in warned
+    assert "abort" not in " ".join(flight.phases())  # a warning: the flight goes on
+    assert not flight.kinds("link_failsafe")
+
+
+def test_a_controller_returning_nan_lands_the_team(tmp_path):
+    """0.5 s of steps on a NaN state: the solver falls back on its plan, the supervisor's
+    controller rule lands cf1 (and with it the team), the controller is back for the
+    landing."""
+    flight = fly(tmp_path, Fault("nan", T_FAULT_S, 0.5, "cf1"))
+    assert_safe(flight)
+    landed = flight.kinds("verdict_land", "supervisor")
+    assert landed and "cf1: " in landed[0].detail and "controller" in landed[0].detail
+    assert "[cf1 land, cf3 ok]" in landed[0].detail  # the rule's action is for cf1 alone
+    assert "formation_hold -> abort" in flight.phases()
+
+
+def test_a_solver_overrunning_its_deadline_for_half_a_second_warns(tmp_path):
+    flight = fly(tmp_path, Fault("overrun", T_FAULT_S, 0.5, "cf3", 3.0))
+    assert_safe(flight)
+    warned = flight.details("verdict_warn", "supervisor")
+    assert "cf3: " in warned and "controller ticks late" in warned and "cf1:" not in warned
+    assert "abort" not in " ".join(flight.phases())
+
+
+def test_a_pose_glitch_is_gated_counted_and_flown_through(tmp_path):
+    """A 0.5 m jump of cf1's pose for 50 ms (6 frames): no Crazyflie flies it, so each pose
+    is refused and counted (an outlier warning); shorter than the staleness limit, so nobody
+    acts, and the jumped pose never reaches the supervisor (no geofence finding).
+
+    A jump held for longer is flyable by the gate's growing envelope after about 0.15 s
+    (0.5 x 40 m/s^2 x t^2 + 0.03 m > 0.5 m): docs/safety.md, the fault table."""
+    flight = fly(tmp_path, Fault("pose_jump", T_FAULT_S, 0.05, "cf1", 0.5))
+    assert_safe(flight)
+    assert "cf1: 6 mocap poses rejected" in flight.details("verdict_warn", "supervisor")
+    assert "abort" not in " ".join(flight.phases())
+    assert "geofence" not in flight.reasons() and "no valid mocap" not in flight.reasons()
+
+
+def test_a_swapped_pair_of_bodies_is_never_flown_on(tmp_path):
+    """cf1's body reported at cf3 and the other way round for 1 s: both refused for the whole
+    swap (never reacquired as a fresh track, which made cf1 climb 0.5-0.7 m), so both fly
+    blind: cf3, nobody under it, is cut after the blind window; cf1 holds, then lands."""
+    flight = fly(tmp_path, Fault("swap", T_FAULT_S, 1.0, "cf1", other="cf3"))
+    assert_safe(flight, hard={"cf3"})
+    assert flight.cut_in_air() == {"cf3"}
+    reasons = flight.reasons()
+    assert "geofence" not in reasons, reasons
+    assert "cf1: no valid mocap" in reasons and "cf3: no valid mocap" in reasons
+
+
+def test_the_faults_are_checked_when_made():
+    with pytest.raises(ValueError, match="kind"):
+        Fault("gremlins", 1.0, 1.0, "cf1")
+    with pytest.raises(ValueError, match="vehicle"):
+        Fault("occlusion", 1.0, 1.0)
+    with pytest.raises(ValueError, match="duration"):
+        Fault("mocap_dropout", 1.0, 0.0)
+    with pytest.raises(ValueError, match="other"):
+        Fault("swap", 1.0, 1.0, "cf1")
+    with pytest.raises(ValueError, match="finite"):
+        Fault("nan", math.inf, 1.0, "cf1")
