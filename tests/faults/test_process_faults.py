@@ -7,6 +7,8 @@ process or socket directory left behind. The faults the other process tests alre
 (a killed link, controller or mocap process, Ctrl-C, malformed frames) are not repeated.
 """
 
+import math
+
 import pytest
 
 from tools.fault_launcher import EXIT_BOUND_S, run_launcher_kill
@@ -16,6 +18,7 @@ pytestmark = pytest.mark.slow
 
 
 def assert_safe(out, landed=True):
+    assert math.isfinite(out.t_fault_s), f"never injected: {out.aborted!r} in {out.run_dir}"
     assert out.log_readable, out.run_dir
     assert out.closest_m > 0.1 and out.collisions == 0, (out.closest_m, out.collisions)
     assert out.worst_climb_m < 0.3, out.worst_climb_m
@@ -76,7 +79,11 @@ def test_a_short_mocap_dropout_lands_the_team_apart(tmp_path):
 
 def test_the_plants_death_is_a_clear_abort_and_every_process_ends(tmp_path):
     out = run_fault(FAULTS["kill_plant"], tmp_path)
-    assert not out.completed and "plant" in out.aborted, out.aborted
+    assert math.isfinite(out.t_fault_s), f"never injected: {out.aborted!r} in {out.run_dir}"
+    # the abort names whichever the launcher heard first: the plant's exit, or the verdict
+    # on a world nobody sees any more; the plant's exit is in the log either way
+    assert not out.completed and out.aborted, out.aborted
+    assert "plant exited" in details(out, "process_exit"), out.events
     assert out.log_readable and not out.left_running and not out.socket_dir_left
 
 
