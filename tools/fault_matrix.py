@@ -13,7 +13,9 @@ closest approach of two vehicle centres over the whole flight, whether everyone 
 floor (or the flight completed), and whether a process or the socket directory was left
 behind. With ``--json`` the last line is one JSON object: ``{"runs": [row, ...]}``.
 The launcher's own death runs the dry-run as a command (``python -m groundstation dry-run``)
-and kills it (:mod:`tools.fault_launcher`).
+and kills it (:mod:`tools.fault_launcher`). The rows named ``sim_*`` need no processes: the
+same flight in the supervised simulation with the fault injected at its edge
+(:mod:`tools.fault_sim`; ``--sim`` runs only those, ``--processes`` only the others).
 """
 
 from __future__ import annotations
@@ -224,7 +226,7 @@ def _label(event) -> str:
         return "phase " + event.detail.split(":")[0]
     if event.kind.startswith("verdict_"):
         return f"supervisor {event.kind[8:]}"
-    return f"{event.source} {event.kind}"
+    return f"{event.source} {event.kind} {event.vehicle}".rstrip()
 
 
 def table(rows: list[Outcome]) -> str:
@@ -245,7 +247,9 @@ def table(rows: list[Outcome]) -> str:
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--only", nargs="*", default=None, help=f"faults to run: {', '.join(FAULTS)}"
-                   ", launcher_kill")  # fmt: skip
+                   ", kill_launcher, and the sim_* rows of tools.fault_sim")  # fmt: skip
+    p.add_argument("--sim", action="store_true", help="only the simulated rows")
+    p.add_argument("--processes", action="store_true", help="only the process rows")
     p.add_argument("--runs", type=int, default=1, help="runs of each fault")
     p.add_argument("--run-root", type=Path, default=None, help="where the flight logs go")
     p.add_argument("--json", action="store_true", help="end with one JSON line")
@@ -254,20 +258,27 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     from tools.fault_launcher import LAUNCHER_KILL, run_launcher_kill
+    from tools.fault_sim import SIM_FAULTS, run_sim_fault
 
     args = parse_args(argv)
-    names = args.only or [*FAULTS, LAUNCHER_KILL]
-    unknown = [n for n in names if n not in FAULTS and n != LAUNCHER_KILL]
+    processes, simulated = [*FAULTS, LAUNCHER_KILL], list(SIM_FAULTS)
+    every = ([] if args.sim else processes) + ([] if args.processes else simulated)
+    names = args.only or every
+    unknown = [n for n in names if n not in processes + simulated]
     if unknown:
-        print(f"unknown fault {unknown[0]!r}; known: {', '.join([*FAULTS, LAUNCHER_KILL])}",
+        print(f"unknown fault {unknown[0]!r}; known: {', '.join(processes + simulated)}",
               file=sys.stderr)  # fmt: skip
         return 2
     root = args.run_root or Path(tempfile.mkdtemp(prefix="fault-matrix-"))
     rows = []
-    for _ in range(args.runs):
+    for run in range(args.runs):
         for name in names:
-            row = run_launcher_kill(root) if name == LAUNCHER_KILL else run_fault(FAULTS[name],
-                                                                                  root)  # fmt: skip
+            if name == LAUNCHER_KILL:
+                row = run_launcher_kill(root)
+            elif name in SIM_FAULTS:
+                row = run_sim_fault(name, root, seed=1 + run)  # each run its own noise
+            else:
+                row = run_fault(FAULTS[name], root)
             rows.append(row)
             print(table([row]).splitlines()[1], flush=True)
     print(table(rows))

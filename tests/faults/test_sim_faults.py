@@ -162,10 +162,13 @@ def test_a_solver_overrunning_its_deadline_for_half_a_second_warns(tmp_path):
     assert "abort" not in " ".join(flight.phases())
 
 
-def test_a_pose_glitch_is_gated_counted_and_flown_through(tmp_path):
+def test_a_pose_glitch_is_gated_and_counted_and_only_its_vehicle_acted_on(tmp_path):
     """A 0.5 m jump of cf1's pose for 50 ms (6 frames): no Crazyflie flies it, so each pose
-    is refused and counted (an outlier warning); shorter than the staleness limit, so nobody
-    acts, and the jumped pose never reaches the supervisor (no geofence finding).
+    is refused and counted (an outlier warning), and the jumped pose never reaches the
+    supervisor (no geofence finding, no staleness: shorter than mocap_stale_s). Its own
+    state 50 ms old (OWN_STALE_FACTOR x mocap_stale_s), cf1's loop stops solving and its
+    link guard takes it over, latched: it leaves the stack and lands guided while cf3 flies
+    the whole flight.
 
     A jump held for longer is flyable by the gate's growing envelope after about 0.15 s
     (0.5 x 40 m/s^2 x t^2 + 0.03 m > 0.5 m): docs/safety.md, the fault table."""
@@ -174,6 +177,12 @@ def test_a_pose_glitch_is_gated_counted_and_flown_through(tmp_path):
     assert "cf1: 6 mocap poses rejected" in flight.details("verdict_warn", "supervisor")
     assert "abort" not in " ".join(flight.phases())
     assert "geofence" not in flight.reasons() and "no valid mocap" not in flight.reasons()
+    guarded = flight.kinds("link_failsafe")
+    assert {e.vehicle for e in guarded} == {"cf1"}, guarded
+    assert "landed: motors off" in flight.details("link_failsafe", "link-radio_a")
+    landed_s = next(e.t_s for e in guarded if e.detail.startswith("landed"))
+    t3, x3 = flight.tracks["cf3"]
+    assert x3[t3 <= landed_s, 2][-1] > 0.5  # cf3 still flying when cf1 is down
 
 
 def test_a_swapped_pair_of_bodies_is_never_flown_on(tmp_path):
