@@ -239,7 +239,11 @@ def table(rows: list[Outcome]) -> str:
             f"{r.fault:24s} {'yes' if r.completed else 'no':>5s} {r.time_to_action_s:8.2f} "
             f"{r.worst_climb_m:7.2f} {r.worst_impact_m_s:10.2f} {r.collisions:4d} "
             f"{r.closest_m:9.2f} {'yes' if r.on_floor else 'no':>5s} {left:>4s}  "
-            + "; ".join(r.actions)
+            + (
+                "; ".join(r.actions)
+                if math.isfinite(r.t_fault_s)
+                else f"NEVER INJECTED (the flight ended first: {r.aborted}); figures since t = 0"
+            )
         )
     return "\n".join(lines)
 
