@@ -70,6 +70,8 @@ def run_launcher_kill(run_root: Path) -> Outcome:
         epoch = json.loads((run_dir / "meta.json").read_text())["clock_epoch_monotonic_s"]
         children = _children_of_run(run_dir)
         sockets = {Path(ipc) for _, ipc in children.values() if ipc}
+        if not sockets:
+            raise RuntimeError(f"no process of {run_dir} names its socket directory")
         t_fault = time.monotonic() - epoch
         proc.send_signal(signal.SIGKILL)
         proc.wait()

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import shutil
 import signal
 import sys
 import traceback
@@ -171,6 +172,10 @@ class ProcessContext:
     def close(self) -> None:
         self.log.close()
         self.bus.close()
+        if self.orphaned and self.args.ipc_dir is not None:
+            # the launcher is gone (killed): nobody else removes the run's socket directory;
+            # every orphan tries on its way out (connected ipc sockets outlive their paths)
+            shutil.rmtree(self.args.ipc_dir, ignore_errors=True)
 
 
 def set_realtime(priority: int) -> str:

@@ -91,4 +91,5 @@ def test_the_launchers_death_ends_every_process_with_a_last_stop(tmp_path):
     out = run_launcher_kill(tmp_path)
     assert out.log_readable, out.run_dir
     assert not out.left_running, f"still running {EXIT_BOUND_S} s after: {out.left_running}"
+    assert not out.socket_dir_left, "the orphans leave the run's socket directory behind"
     assert out.closest_m > 0.1 and out.collisions == 0
