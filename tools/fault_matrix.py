@@ -13,7 +13,9 @@ closest approach of two vehicle centres over the whole flight, whether everyone 
 floor (or the flight completed), and whether a process or the socket directory was left
 behind. With ``--json`` the last line is one JSON object: ``{"runs": [row, ...]}``.
 The launcher's own death runs the dry-run as a command (``python -m groundstation dry-run``)
-and kills it (:mod:`tools.fault_launcher`).
+and kills it (:mod:`tools.fault_launcher`). The rows named ``sim_*`` need no processes: the
+same flight in the supervised simulation with the fault injected at its edge
+(:mod:`tools.fault_sim`; ``--sim`` runs only those, ``--processes`` only the others).
 """
 
 from __future__ import annotations
@@ -27,55 +29,18 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 
 from groundstation.bus import topics
 from groundstation.bus.zmq_bus import Bus
 from groundstation.launch import Launcher, LaunchOptions
 from groundstation.messages import VehicleState
-from models.flightlog import FlightLogError, outcome, read_flight_log
+from tools.fault_launcher import LAUNCHER_KILL, run_launcher_kill
+from tools.fault_outcome import CONFIG, CONFIGS, INJECT_AFTER_S, Fault, Outcome, measure, table
+from tools.fault_sim import SIM_FAULTS, run_sim_fault
 
-CONFIGS = Path(__file__).resolve().parents[1] / "tests" / "processes" / "configs"
-CONFIG = "kill_istack.toml"
-INJECT_AFTER_S = 1.0  # into the formation hold
-ACTING = ("verdict_", "link_failsafe", "controller_lost", "standby_took_over", "vehicle_cut",
-          "process_restart", "emergency_stop", "phase")  # fmt: skip
 FUZZ_FRAMES = 10_000
-
-
-@dataclass(frozen=True)
-class Fault:
-    """One row of the matrix: ``inject(launcher)`` (in a thread, at the fault time)."""
-
-    name: str
-    what: str
-    inject: Callable[[Launcher], None]
-    completes: bool  # the flight is expected to complete (else: to abort and land)
-    options: dict = field(default_factory=dict)
-
-
-@dataclass
-class Outcome:
-    """What one run of a fault did (times on the flight clock, s; m; m/s)."""
-
-    fault: str
-    what: str
-    completed: bool
-    aborted: str
-    actions: list[str]
-    time_to_action_s: float
-    worst_climb_m: float
-    worst_impact_m_s: float
-    collisions: int
-    closest_m: float
-    on_floor: bool
-    log_readable: bool
-    left_running: list[str]
-    socket_dir_left: bool
-    t_fault_s: float = math.nan
-    run_dir: str = ""
-    events: list = field(default_factory=list, repr=False)
 
 
 def kill(name: str, sig: int = signal.SIGKILL) -> Callable[[Launcher], None]:
@@ -187,65 +152,12 @@ def run_fault(fault: Fault, run_root: Path) -> Outcome:
                    socket_left)  # fmt: skip
 
 
-def measure(fault: Fault, run_dir: Path, t_fault: float, completed: bool, aborted: str,
-            left: list[str], socket_left: bool) -> Outcome:  # fmt: skip
-    """The outcome of a run from its flight log."""
-    try:
-        log = read_flight_log(run_dir)
-        readable = True
-    except FlightLogError:
-        return Outcome(fault.name, fault.what, completed, aborted, [], math.nan, math.nan,
-                       math.nan, -1, math.nan, False, False, left, socket_left, t_fault,
-                       str(run_dir))  # fmt: skip
-    tracks = outcome.truth(log)
-    events = log.events()
-    t0 = t_fault if math.isfinite(t_fault) else 0.0
-    after = [e for e in events if e.t_s >= t0 and e.kind.startswith(ACTING)]
-    actions = []
-    for e in after:
-        label = _label(e)
-        if label not in actions:
-            actions.append(label)
-    floors = {v: float(x[0, 2]) for v, (_, x) in tracks.items()}
-    return Outcome(
-        fault.name, fault.what, completed, aborted, actions[:6],
-        after[0].t_s - t0 if after else math.nan,
-        outcome.worst_climb(tracks, t0) if tracks else math.nan,
-        outcome.worst_impact_speed(tracks, floors) if tracks else math.nan,
-        sum(1 for e in events if e.kind == "collision"),
-        outcome.closest_approach(tracks) if tracks else math.nan,
-        outcome.on_the_floor(tracks, floors) if tracks else False,
-        readable, left, socket_left, t_fault, str(run_dir), events,
-    )  # fmt: skip
-
-
-def _label(event) -> str:
-    if event.kind == "phase":
-        return "phase " + event.detail.split(":")[0]
-    if event.kind.startswith("verdict_"):
-        return f"supervisor {event.kind[8:]}"
-    return f"{event.source} {event.kind}"
-
-
-def table(rows: list[Outcome]) -> str:
-    head = (f"{'fault':24s} {'done':>5s} {'to act s':>8s} {'climb m':>7s} {'impact m/s':>10s} "
-            f"{'coll':>4s} {'closest m':>9s} {'floor':>5s} {'left':>4s}  actions")  # fmt: skip
-    lines = [head]
-    for r in rows:
-        left = "yes" if r.left_running or r.socket_dir_left else "no"
-        lines.append(
-            f"{r.fault:24s} {'yes' if r.completed else 'no':>5s} {r.time_to_action_s:8.2f} "
-            f"{r.worst_climb_m:7.2f} {r.worst_impact_m_s:10.2f} {r.collisions:4d} "
-            f"{r.closest_m:9.2f} {'yes' if r.on_floor else 'no':>5s} {left:>4s}  "
-            + "; ".join(r.actions)
-        )
-    return "\n".join(lines)
-
-
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--only", nargs="*", default=None, help=f"faults to run: {', '.join(FAULTS)}"
-                   ", launcher_kill")  # fmt: skip
+                   ", kill_launcher, and the sim_* rows of tools.fault_sim")  # fmt: skip
+    p.add_argument("--sim", action="store_true", help="only the simulated rows")
+    p.add_argument("--processes", action="store_true", help="only the process rows")
     p.add_argument("--runs", type=int, default=1, help="runs of each fault")
     p.add_argument("--run-root", type=Path, default=None, help="where the flight logs go")
     p.add_argument("--json", action="store_true", help="end with one JSON line")
@@ -253,21 +165,25 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from tools.fault_launcher import LAUNCHER_KILL, run_launcher_kill
-
     args = parse_args(argv)
-    names = args.only or [*FAULTS, LAUNCHER_KILL]
-    unknown = [n for n in names if n not in FAULTS and n != LAUNCHER_KILL]
+    processes, simulated = [*FAULTS, LAUNCHER_KILL], list(SIM_FAULTS)
+    every = ([] if args.sim else processes) + ([] if args.processes else simulated)
+    names = args.only or every
+    unknown = [n for n in names if n not in processes + simulated]
     if unknown:
-        print(f"unknown fault {unknown[0]!r}; known: {', '.join([*FAULTS, LAUNCHER_KILL])}",
+        print(f"unknown fault {unknown[0]!r}; known: {', '.join(processes + simulated)}",
               file=sys.stderr)  # fmt: skip
         return 2
     root = args.run_root or Path(tempfile.mkdtemp(prefix="fault-matrix-"))
     rows = []
-    for _ in range(args.runs):
+    for run in range(args.runs):
         for name in names:
-            row = run_launcher_kill(root) if name == LAUNCHER_KILL else run_fault(FAULTS[name],
-                                                                                  root)  # fmt: skip
+            if name == LAUNCHER_KILL:
+                row = run_launcher_kill(root)
+            elif name in SIM_FAULTS:
+                row = run_sim_fault(name, root, seed=1 + run)  # each run its own noise
+            else:
+                row = run_fault(FAULTS[name], root)
             rows.append(row)
             print(table([row]).splitlines()[1], flush=True)
     print(table(rows))
