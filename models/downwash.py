@@ -1,4 +1,4 @@
-"""The DW downwash model (KNODE-DW paper section II-A; FACTS.md section 2), numpy and casadi.
+"""The DW downwash model (KNODE-DW paper section II-A, eqs. 4-7), numpy and casadi.
 
 For a lower vehicle at p below a source vehicle at p_top with body axes R_top = [a b c]:
 

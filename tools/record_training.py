@@ -2,7 +2,7 @@
 
     python -m tools.record_training --out runs/knode_training [--overwrite]
 
-Scenarios (KNODE-DW paper section IV; FACTS.md section 3), two vehicles, 0.4 m/s:
+Scenarios (KNODE-DW paper section IV), two vehicles, 0.4 m/s:
 - ``static_top``: the top vehicle hovers, the lower one flies a 2 m straight line beneath it
   (passing directly below half-way);
 - ``stacked``: both aligned vertically, traversing 2 m together.

@@ -1,4 +1,5 @@
-"""The paper's numbers (FACTS.md section 10) and its qualitative findings, checked against a
+"""The paper's numbers (its section 3, Results: the centre-vehicle, bottom-vehicle and
+tight I-stack studies) and its qualitative findings, checked against a
 campaign's aggregates.
 
 Studies are found by their ``paper`` tag (``centre``, ``bottom``, ``tight``) and read on their

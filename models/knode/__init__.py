@@ -1,4 +1,4 @@
-"""The KNODE-DW learned residual (KNODE-DW paper section III; FACTS.md section 3), numpy + casadi.
+"""The KNODE-DW learned residual (KNODE-DW paper sections III-IV), numpy + casadi.
 
 For a (lower vehicle, source) pair with flow frame F (``models.downwash.flow_frame_*``):
 

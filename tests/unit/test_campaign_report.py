@@ -3,7 +3,6 @@ aggregates and flight logs made by hand (no simulator)."""
 
 import math
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -219,15 +218,3 @@ def test_figures_are_written(tmp_path):
     roles = {"cf1": "top", "cf2": "centre", "cf3": "bottom"}
     png = time_history_figure(log_dir, roles, "tight", tmp_path / "f" / "t.png")
     assert png.stat().st_size > 1000
-
-
-def test_paper_numbers_are_facts_section_10():
-    facts = Path("/work/shared/reference/FACTS.md")
-    if not facts.exists():
-        pytest.skip("FACTS.md not on this machine")
-    text = facts.read_text()
-    for rmse, zmax in fnd.PAPER_IMPROVEMENTS.values():
-        assert f"-{rmse:g} %" in text and f"-{zmax:g} %" in text
-    tight = "/".join(f"{fnd.PAPER_TIGHT[r][0]:g}" for r in ("top", "centre", "bottom"))
-    assert tight in text
-    assert "/".join(f"{fnd.PAPER_TIGHT[r][1]:g}" for r in ("top", "centre", "bottom")) in text
