@@ -17,7 +17,12 @@ Over the tracking window (take-off start to the end of the reference, cut short 
   controllers' delay compensation predicts across it): reported, not a target;
 - late ticks (groundstation.loop.ticker): ticks whose command reached the link after the
   tick's deadline, or that were skipped after a stall, from the controllers' ``timing``
-  rows.
+  rows;
+- failsafes: the vehicles a link guard took over or cut, or the supervisor cut, before the
+  flight's end (the first such event of each). A flight with one is not "completed", even
+  when the sequence ran to its end: under a heavy load every controller once lost its state
+  at take-off, every vehicle was landed by its link guard, and the team's empty reference
+  ran on to "done".
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from groundstation import metrics
 from models.flightlog import FlightLogError, read_flight_log
 
 TRACKING_PHASES = ("takeoff", "formation_hold", "trajectory", "land")
+FAILSAFE_EVENTS = ("link_failsafe", "vehicle_cut")
 NOT_TICKS = ("zero", "cut", "idle")
 
 
@@ -64,14 +70,28 @@ class FlightReport:
     vehicles: dict[str, VehicleSummary] = field(default_factory=dict)
     exit_codes: dict[str, int] = field(default_factory=dict)
     cpu_s: dict[str, float] = field(default_factory=dict)
+    failsafes: dict[str, str] = field(default_factory=dict)  # vehicle -> its first failsafe
 
     @property
     def completed(self) -> bool:
-        """The nominal sequence ran to its end (no abort)."""
-        return not self.aborted and [t.target for t in self.phases][-2:] == ["disarm", "done"]
+        """The nominal sequence ran to its end (no abort) and no vehicle left it on a
+        failsafe."""
+        ended = [t.target for t in self.phases][-2:] == ["disarm", "done"]
+        return not self.aborted and not self.failsafes and ended
+
+    def verdict(self) -> str:
+        """One line: completed, aborted (why), or ended with the vehicles that failed safe."""
+        if self.completed:
+            return "flight completed"
+        if self.aborted or not self.failsafes:
+            return f"flight ABORTED: {self.aborted or 'the sequence did not reach done'}"
+        who = "; ".join(f"{v}: {why}" for v, why in self.failsafes.items())
+        return f"flight ENDED WITH FAILSAFES ({who})"
 
     def text(self) -> str:
-        lines = [f"flight {'completed' if self.completed else 'ABORTED: ' + self.aborted}"]
+        lines = [self.verdict()]
+        if self.aborted and self.failsafes:
+            lines += [f"  {v}: {why}" for v, why in self.failsafes.items()]
         lines.append(
             f"{'vehicle':8} {'RMSE m':>8} {'z_max m':>8} {'late':>5} {'ticks':>6} "
             f"{'ground p50/p99':>15} {'react p50/p99':>14} {'age p50/p99':>12}"
@@ -175,9 +195,20 @@ def summarize(config, run_dir, refs, transitions, exit_codes, recording, aborted
             _pct(lat, 50), _pct(lat, 99), _pct(react, 50), _pct(react, 99),
             _pct(ground, 50), _pct(ground, 99), _pct(compute, 99),
         )  # fmt: skip
-    return FlightReport(
-        Path(run_dir), recording, list(transitions), aborted, vehicles, dict(exit_codes), cpu
-    )
+    done = next((t.t_s for t in transitions if t.target == "done"), math.inf)
+    failsafes = first_failsafes(log.events() if log is not None else [], done)
+    return FlightReport(Path(run_dir), recording, list(transitions), aborted, vehicles,
+                        dict(exit_codes), cpu, failsafes)  # fmt: skip
+
+
+def first_failsafes(events, until_s: float = math.inf) -> dict[str, str]:
+    """Vehicle -> ``"<t> s, <source>: <detail>"`` of its first failsafe event before
+    ``until_s`` (FAILSAFE_EVENTS; events without a vehicle are about a process)."""
+    out: dict[str, str] = {}
+    for e in sorted(events, key=lambda e: e.t_s):
+        if e.kind in FAILSAFE_EVENTS and e.vehicle and e.vehicle not in out and e.t_s < until_s:
+            out[e.vehicle] = f"{e.t_s:.2f} s, {e.source}: {e.detail}"
+    return out
 
 
 def format_sim_summary(result) -> str:

@@ -384,8 +384,8 @@ def run_cli(
     mock_only: bool = False,
 ) -> int:
     """``groundstation dry-run`` / ``fly``: launch, print progress and the summary; exit code
-    0 when the flight completed, 1 when it was aborted. ``mock_only`` refuses a config with
-    real hardware (the dry-run)."""
+    0 when the flight completed, 1 when it was aborted or a vehicle failed safe.
+    ``mock_only`` refuses a config with real hardware (the dry-run)."""
     options = LaunchOptions(
         Path(config), Path(run_root) if run_root else None, viewer, realtime=realtime, say=_say
     )

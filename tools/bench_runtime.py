@@ -111,7 +111,7 @@ def fly(config: Path, root: Path, realtime: bool, sample_memory: bool = False) -
     rates = {v: launcher.config.radios[launcher.config.radio_of(v)].command_rate_hz
              for v in launcher.config.vehicle_names}  # fmt: skip
     out = {"completed": report.completed, "aborted": report.aborted, "cpu_s": report.cpu_s,
-           "vehicles": {}}  # fmt: skip
+           "failsafes": report.failsafes, "vehicles": {}}  # fmt: skip
     for v, s in report.vehicles.items():
         due = max(s.ticks, 1)
         out["vehicles"][v] = {
@@ -144,6 +144,8 @@ def within(fig: dict) -> bool:
 
 def table(title: str, fig: dict) -> None:
     state = "completed" if fig["completed"] else "ABORTED " + fig["aborted"]
+    if fig.get("failsafes") and not fig["aborted"]:
+        state = "failsafes: " + ", ".join(fig["failsafes"])
     print(f"\n{title}: {state}; within targets: {'yes' if within(fig) else 'NO'}")
     print(
         f"{'vehicle':8} {'Hz':>4} {'late':>5} {'ticks':>6} {'late %':>7} "
