@@ -181,6 +181,8 @@ def main(argv=None) -> int:
     p.add_argument("--hold-s", type=float, default=3.0)
     p.add_argument("--variant", default="l1_knode_dw_mpc")
     p.add_argument("--realtime", action="store_true", help="SCHED_FIFO by role (opt-in)")
+    p.add_argument("--run-root", type=Path, default=None,
+                   help="keep every flight's logs here (default: a temporary directory)")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     result = {"load_average_at_start": os.getloadavg(), "cpus": os.cpu_count(),
@@ -190,7 +192,8 @@ def main(argv=None) -> int:
     threading.Thread(target=load_sampler, args=(stop, loads), daemon=True).start()
     started = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="bench-runtime-") as tmp:
-        root = Path(tmp)
+        root = Path(tmp) if args.run_root is None else args.run_root
+        root.mkdir(parents=True, exist_ok=True)
         runs = []
         for k in range(args.runs):
             runs.append(fly(args.config, root, args.realtime))

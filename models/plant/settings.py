@@ -85,7 +85,9 @@ class FirmwareSettings:
     crtp_protocol_version: int = bounded(12, ge=4, le=255, doc="platformservice answer")
     release: str = bounded("2026.04", doc="firmware version string (V_STAG)")
     device_type: str = bounded("Crazyflie 2.1", doc="device type name")
-    battery_v: float = bounded(3.9, ge=3.0, le=4.2, doc="open-circuit voltage at boot, V")
+    # a freshly charged pack (charge end 4.20 V): the tight I-stack's bottom vehicle, at 1.6 x
+    # its hover thrust, reaches the critical 3.7 V in about 60 s from 3.9 V (half charged)
+    battery_v: float = bounded(4.15, ge=3.0, le=4.2, doc="open-circuit voltage at boot, V")
     battery_capacity_ah: float = bounded(0.25, gt=0.0, doc="battery charge, Ah")
     battery_resistance_ohm: float = bounded(0.10, ge=0.0, doc="power path resistance, ohm")
     rate_controller: RateControllerSettings = field(default_factory=RateControllerSettings)
