@@ -18,11 +18,11 @@ Over the tracking window (take-off start to the end of the reference, cut short 
 - late ticks (groundstation.loop.ticker): ticks whose command reached the link after the
   tick's deadline, or that were skipped after a stall, from the controllers' ``timing``
   rows;
-- failsafes: the vehicles a link guard took over or cut, or the supervisor cut, before the
-  flight's end (the first such event of each). A flight with one is not "completed", even
-  when the sequence ran to its end: under a heavy load every controller once lost its state
-  at take-off, every vehicle was landed by its link guard, and the team's empty reference
-  ran on to "done".
+- failsafes: the vehicles a link guard took over (and did not hand back) or cut, or the
+  supervisor cut, before the flight's end (the first such event of each). A flight with one
+  is not "completed", even when the sequence ran to its end: under a heavy load every
+  controller once lost its state at take-off, every vehicle was landed by its link guard,
+  and the team's empty reference ran on to "done".
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from groundstation import metrics
+from groundstation.loop.link_guard import HANDED_BACK
 from models.flightlog import FlightLogError, read_flight_log
 
 TRACKING_PHASES = ("takeoff", "formation_hold", "trajectory", "land")
@@ -203,10 +204,16 @@ def summarize(config, run_dir, refs, transitions, exit_codes, recording, aborted
 
 def first_failsafes(events, until_s: float = math.inf) -> dict[str, str]:
     """Vehicle -> ``"<t> s, <source>: <detail>"`` of its first failsafe event before
-    ``until_s`` (FAILSAFE_EVENTS; events without a vehicle are about a process)."""
+    ``until_s`` (FAILSAFE_EVENTS; events without a vehicle are about a process). A takeover
+    its link guard handed back (the state came back within the guard's window) is no
+    failsafe."""
     out: dict[str, str] = {}
     for e in sorted(events, key=lambda e: e.t_s):
-        if e.kind in FAILSAFE_EVENTS and e.vehicle and e.vehicle not in out and e.t_s < until_s:
+        if e.kind not in FAILSAFE_EVENTS or not e.vehicle or e.t_s >= until_s:
+            continue
+        if e.detail.startswith(HANDED_BACK):
+            out.pop(e.vehicle, None)
+        elif e.vehicle not in out:
             out[e.vehicle] = f"{e.t_s:.2f} s, {e.source}: {e.detail}"
     return out
 

@@ -19,7 +19,12 @@ The link process owns what must survive a controller crash. Per vehicle, every l
   height it first moves sideways by its ``leave_xy`` (out of
   the stack, tilting at most ``max_tilt_rad``), then holds until the column below it is
   clear, then sinks at ``sink_m_s`` to the floor, then cuts. Latched until the vehicle is
-  down, whatever the phase (a disarm never cuts a vehicle the guard is still landing);
+  down, whatever the phase (a disarm never cuts a vehicle the guard is still landing),
+  except for a takeover on ``stale`` alone: when the controller flies the vehicle again
+  (its state came back) within ``stale_resume_s`` of the takeover, the guard hands the
+  vehicle back, at most ``max_stale_resumes`` times a flight (a gap of a few mocap frames
+  is a transient, not the end of the vehicle's flight: under load six lost frames had
+  landed every vehicle of a dry-run);
 - **hand over** instead of sinking when the radio's ``takeover`` is ``high_level_land``:
   once the sideways move is done and the column below is clear, with a fresh state, the
   vehicle's landing goes to its onboard high-level commander (mode ``handover``: the link
@@ -54,6 +59,7 @@ from groundstation.loop.modes import AIRBORNE, on_floor
 
 GRAVITY_M_S2 = 9.81
 MAX_LEAD_M = 0.15
+HANDED_BACK = "state back after"  # the event that starts a stale takeover's hand-back
 
 
 @dataclass(frozen=True)
@@ -70,6 +76,8 @@ class GuardSettings:
     blind_fraction: float = 0.92  # blind descent thrust / hover thrust
     blind_window_s: float = 0.6  # longest blind descent before cutting [s]
     blind_hold_s: float = 2.0  # longest blind hold above another vehicle before cutting [s]
+    stale_resume_s: float = 0.25  # a stale takeover this young is handed back [s]
+    max_stale_resumes: int = 3  # hand-backs per vehicle and flight; then it stays latched
     state_stale_s: float = 0.05  # a state older than this is no guide [s]
     kp_z: float = 6.0  # [1/s^2]
     kv_z: float = 4.0  # [1/s]
@@ -113,6 +121,8 @@ class VehicleGuard:
     latched: str = ""  # "" | "cut" | "takeover" | "handover" (for good)
     estopped: bool = False  # a handed-over vehicle was sent the emergency stop
     takeover_t0_s: float = math.nan
+    stale_only: bool = False  # the takeover began on a stale command, the controller alive
+    resumes: int = 0  # stale takeovers handed back this flight
     z_ref_m: float = math.nan
     trim_m_s2: float = 0.0  # the height integral's acceleration [m/s^2]
     blind_since_s: float = math.nan
@@ -267,8 +277,8 @@ class LinkGuard:
         if phase not in AIRBORNE and g.latched == "takeover":
             return self._takeover(g, vehicle, now_s, own, others)  # down first, then disarm
         if phase not in AIRBORNE:
-            g.latched, g.takeover_t0_s, g.blind_since_s = "", math.nan, math.nan
-            g.xy_ref, g.left, g.trim_m_s2 = None, False, 0.0
+            self._release(g)
+            g.resumes = 0
             return Sent(0.0, ZERO_RATES, "ok", "zero") if command is None else command
         cut = action == "cut" or (action is None and s.failsafe == "cut")
         if cut or (command is not None and command.mode == "cut"):
@@ -277,15 +287,42 @@ class LinkGuard:
             return Sent(0.0, ZERO_RATES, "failsafe", "cut")
         silent = now_s - g.last_command_s > s.takeover_s
         stale = command is not None and command.mode == "stale"  # the loop has no state
+        if g.latched == "takeover" and silent:
+            g.stale_only = False
+        if self._hand_back(g, now_s, command, silent):
+            return command
         if g.latched != "takeover" and not silent and not stale:
             return command
         if g.latched != "takeover" and not self._airborne(vehicle, g, own):
             return Sent(0.0, ZERO_RATES, "failsafe", "zero")
         if g.latched != "takeover":
-            g.latched, g.takeover_t0_s = "takeover", now_s
+            g.latched, g.takeover_t0_s, g.stale_only = "takeover", now_s, stale
             why = "controller has no state" if stale else "controller silent"
             g.events.append(f"{why}: the link process flies a guided descent")
         return self._takeover(g, vehicle, now_s, own, others)
+
+    def _hand_back(self, g: VehicleGuard, now_s: float, command: Sent | None, silent) -> bool:
+        """Whether a young takeover on ``stale`` ends: the controller flies again."""
+        s = self.settings
+        flying = command is not None and command.mode not in ("stale", "cut")
+        if not (g.latched == "takeover" and g.stale_only and flying and not silent):
+            return False
+        age = now_s - g.takeover_t0_s
+        if age > s.stale_resume_s or g.resumes >= s.max_stale_resumes:
+            g.stale_only = False  # latched for good from now on
+            return False
+        g.resumes += 1
+        g.events.append(f"{HANDED_BACK} {age:.3f} s: the controller flies again "
+                        f"({g.resumes} of {s.max_stale_resumes})")  # fmt: skip
+        self._release(g)
+        return True
+
+    @staticmethod
+    def _release(g: VehicleGuard) -> None:
+        """Forget a takeover (the flight ended, or a stale one was handed back)."""
+        g.latched, g.takeover_t0_s, g.blind_since_s = "", math.nan, math.nan
+        g.xy_ref, g.left, g.trim_m_s2, g.stale_only = None, False, 0.0, False
+        g.z_ref_m, g.ref_t_s = math.nan, math.nan
 
     def _airborne(self, vehicle: str, g: VehicleGuard, own) -> bool:
         """Whether a silent controller's vehicle may be in the air: it was last commanded

@@ -16,9 +16,11 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from groundstation.config import load_config
+from groundstation.loop.link_guard import HANDED_BACK
 from groundstation.sim import simulate
 from groundstation.sim_faults import Fault
 from models.flightlog import outcome, read_flight_log
@@ -167,8 +169,9 @@ def test_a_pose_glitch_is_gated_and_counted_and_only_its_vehicle_acted_on(tmp_pa
     is refused and counted (an outlier warning), and the jumped pose never reaches the
     supervisor (no geofence finding, no staleness: shorter than mocap_stale_s). Its own
     state 50 ms old (OWN_STALE_FACTOR x mocap_stale_s), cf1's loop stops solving and its
-    link guard takes it over, latched: it leaves the stack and lands guided while cf3 flies
-    the whole flight.
+    link guard takes it over (a blind hold: cf3 is under it); the state back within the
+    guard's stale_resume_s, the guard hands cf1 back to its controller, which flies it back
+    in its slot and on through the whole flight, as cf3 does.
 
     A jump held for longer is flyable by the gate's growing envelope after about 0.15 s
     (0.5 x 40 m/s^2 x t^2 + 0.03 m > 0.5 m): docs/safety.md, the fault table."""
@@ -179,10 +182,14 @@ def test_a_pose_glitch_is_gated_and_counted_and_only_its_vehicle_acted_on(tmp_pa
     assert "geofence" not in flight.reasons() and "no valid mocap" not in flight.reasons()
     guarded = flight.kinds("link_failsafe")
     assert {e.vehicle for e in guarded} == {"cf1"}, guarded
-    assert "landed: motors off" in flight.details("link_failsafe", "link-radio_a")
-    landed_s = next(e.t_s for e in guarded if e.detail.startswith("landed"))
-    t3, x3 = flight.tracks["cf3"]
-    assert x3[t3 <= landed_s, 2][-1] > 0.5  # cf3 still flying when cf1 is down
+    told = flight.details("link_failsafe", "link-radio_a")
+    assert "controller has no state" in told and HANDED_BACK in told, told
+    assert "landed" not in told, "cf1 is not landed: it flies on"
+    t1, x1 = flight.tracks["cf1"]
+    before = x1[t1 <= T_FAULT_S - 0.05, :3][-1]
+    after = x1[t1 <= T_FAULT_S + 1.0, :3][-1]  # still in the hold
+    assert np.linalg.norm(after - before) < 0.05, (before, after)
+    assert flight.phases()[-1] == "disarm -> done"
 
 
 def test_a_swapped_pair_of_bodies_is_never_flown_on(tmp_path):

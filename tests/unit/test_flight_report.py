@@ -45,6 +45,15 @@ def test_a_flight_whose_vehicles_failed_safe_is_not_completed():
     assert r.text().splitlines()[0] == r.verdict()
 
 
+def test_a_takeover_its_guard_handed_back_is_no_failsafe():
+    events = [
+        event(2.0, "link-radio_a", "link_failsafe", "cf1", "controller has no state: ..."),
+        event(2.1, "link-radio_a", "link_failsafe", "cf1", "state back after 0.100 s: ..."),
+        event(2.0, "link-radio_b", "link_failsafe", "cf2", "controller has no state: ..."),
+    ]
+    assert list(first_failsafes(events)) == ["cf2"]
+
+
 def test_an_abort_names_its_reason_and_the_vehicles_that_failed_safe():
     r = report({"cf2": "2.00 s, link-radio_b: controller lost"}, aborted="supervisor verdict land")
     assert r.verdict() == "flight ABORTED: supervisor verdict land"

@@ -13,7 +13,13 @@ from groundstation import compose
 from groundstation.config import load_config
 from groundstation.control.reference import ReferenceTable
 from groundstation.loop.descent import LandingReference
-from groundstation.loop.link_guard import GuardSettings, LinkGuard, Sent, guided_command
+from groundstation.loop.link_guard import (
+    HANDED_BACK,
+    GuardSettings,
+    LinkGuard,
+    Sent,
+    guided_command,
+)
 from groundstation.loop.modes import control_mode, on_floor
 from groundstation.loop.radio_loop import PhaseView, RadioLoop
 from groundstation.loop.ticker import Ticker
@@ -184,6 +190,47 @@ def test_guard_takes_a_vehicle_whose_loop_has_no_state_at_once():
     out = g.decide("cf1", 1.0, stale, (0.9, obs().x), [], "trajectory", "ok")
     assert out.mode == "blind" and out.thrust_n == pytest.approx(0.92 * 0.38)
     assert g.vehicles["cf1"].latched == "takeover"
+
+
+STALE = Sent(0.0, (0.0, 0.0, 0.0), "failsafe", "stale")
+
+
+def _stale_takeover(g, t_s):
+    g.command_arrived("cf1", t_s, 0.0, 0.0, "stale")
+    return g.decide("cf1", t_s, STALE, None, [], "trajectory", "ok")
+
+
+def _resume(g, t_s):
+    g.command_arrived("cf1", t_s, 0.38, 0.38)
+    return g.decide("cf1", t_s, CMD, (t_s, obs(t_s=t_s).x), [], "trajectory", "ok")
+
+
+def test_guard_hands_a_young_stale_takeover_back_when_the_state_returns():
+    """A gap of a few mocap frames is a transient: the controller flies the vehicle again
+    when it has a state within stale_resume_s, at most max_stale_resumes times."""
+    g = guard(stale_resume_s=0.25, max_stale_resumes=2)
+    g.command_arrived("cf1", 0.99, 0.38, 0.38)
+    assert _stale_takeover(g, 1.0).mode == "blind"
+    assert _resume(g, 1.2) is CMD and g.vehicles["cf1"].latched == ""
+    assert any(e.startswith(HANDED_BACK) for e in g.vehicles["cf1"].events)
+    assert _stale_takeover(g, 2.0).mode == "blind"
+    assert _resume(g, 2.1) is CMD
+    assert _stale_takeover(g, 3.0).mode == "blind"
+    assert _resume(g, 3.1).mode != "forward", "the third takeover stays: resumes used up"
+    assert g.vehicles["cf1"].latched == "takeover"
+
+
+def test_guard_keeps_an_old_stale_takeover_and_a_silent_controllers():
+    g = guard(stale_resume_s=0.25)
+    g.command_arrived("cf1", 0.99, 0.38, 0.38)
+    _stale_takeover(g, 1.0)
+    assert _resume(g, 1.3).mode in ("blind", "takeover"), "0.3 s: too late to hand back"
+    assert _resume(g, 1.31).mode in ("blind", "takeover"), "and latched for good"
+    g2 = guard(stale_resume_s=0.25)
+    g2.command_arrived("cf1", 1.0, 0.38, 0.38)
+    assert g2.decide("cf1", 1.15, None, (1.15, obs(t_s=1.15).x), [], "trajectory", "ok").mode \
+        == "takeover"  # fmt: skip
+    assert _resume(g2, 1.2).mode == "takeover", "a stall is not a stale state: latched"
 
 
 def test_radio_loop_steps_every_vehicle_with_fresh_neighbours():
