@@ -299,11 +299,12 @@ class Reference(Message):
     yaw_rad: float = finite("desired yaw about world z, rad")
 
 
-VerdictAction = Literal["ok", "warn", "hold", "land", "cut"]
+VerdictAction = Literal["ok", "warn", "hold", "land", "evade", "cut"]
 VERDICT_ACTIONS: tuple[str, ...] = typing.get_args(VerdictAction)
 ACTION_LEVEL: dict[str, str] = {"ok": "ok", "warn": "warn", "hold": "warn", "land": "land",
-                                "cut": "stop"}  # fmt: skip
-"""The team level a vehicle action implies at least (hold has no level of its own: warn)."""
+                                "evade": "land", "cut": "stop"}  # fmt: skip
+"""The team level a vehicle action implies at least (hold has no level of its own: warn;
+evade is a landing whose sideways move is fast: land)."""
 _LEVEL_ACTION = {"ok": "ok", "warn": "warn", "land": "land", "stop": "cut"}
 _LEVEL_ORDER = ("ok", "warn", "land", "stop")
 
@@ -319,8 +320,9 @@ class Verdict(Message):
 
     ``level`` is the team's worst (ok < warn < land < stop) for consumers that act on the
     team; ``vehicles`` and ``actions`` (aligned) say what each vehicle must do: ok, warn,
-    hold (hold its position), land (leave the stack sideways, then descend) or cut (zero
-    thrust). ``level`` is never below what the worst action implies (cut -> stop, land ->
+    hold (hold its position), land (leave the stack sideways, then descend), evade (land, but
+    leave the column at once and fast: a cut or lost vehicle is in it) or cut (zero thrust).
+    ``level`` is never below what the worst action implies (cut -> stop, land and evade ->
     land, hold or warn -> warn). Use :meth:`action_for`.
     """
 
@@ -328,7 +330,9 @@ class Verdict(Message):
     reasons: tuple[str, ...] = strings("why the level is not ok (empty when ok)")
     valid_for_s: float = finite("how long after t_s a radio process may act on it, s", gt=0.0)
     vehicles: tuple[str, ...] = _default((), strings("vehicles with an action, config names"))
-    actions: tuple[str, ...] = _default((), strings("per vehicle: ok, warn, hold, land or cut"))
+    actions: tuple[str, ...] = _default(
+        (), strings("per vehicle: ok, warn, hold, land, evade or cut")
+    )
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -342,6 +342,13 @@ def _safety_limits(cfg: FlightConfig, file: Path) -> None:
         )
     if sup.future_tolerance_s >= sup.mocap_stale_s:
         raise ConfigError(file, "supervisor.future_tolerance_s", "must be below mocap_stale_s")
+    if sup.link_dead_ack_ratio >= sup.link_min_ack_ratio:
+        raise ConfigError(
+            file,
+            "supervisor.link_dead_ack_ratio",
+            f"{sup.link_dead_ack_ratio:g} must be below link_min_ack_ratio "
+            f"({sup.link_min_ack_ratio:g}): a degraded link warns before a dead one is lost",
+        )
     if mocap.port and mocap.source not in NETWORK_MOCAP:
         raise ConfigError(file, "mocap.port", f"is not used by source = {mocap.source!r}")
     if mocap.interface_ip:

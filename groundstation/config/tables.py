@@ -140,8 +140,10 @@ class SupervisorActions:
     """The ``[supervisor.actions]`` table: each rule's action (docs/safety.md says why).
 
     Fixed, not configurable: a tumbling vehicle, and one still outside the geofence and moving
-    away ``geofence_grace_s`` after it tripped, is cut alone; the vehicles below a cut one (in
-    its downwash column) land; a silent non-critical process (the viewer) warns.
+    away ``geofence_grace_s`` after it tripped, is cut alone; a vehicle whose radio link is
+    dead is lost (cut, and the vehicles above and below it in its column land); the vehicles
+    below a cut one (in its downwash column) land; a silent non-critical process (the viewer)
+    warns.
     """
 
     separation: Action = bounded("land_all", doc="two vehicles inside the ellipsoid")
@@ -205,6 +207,10 @@ class SupervisorSettings:
     tumble_s: float = bounded(1.0, gt=0.0, le=10.0, doc="tumble: tilted this long, s")
     link_min_ack_ratio: float = bounded(0.9, ge=0.0, le=1.0, doc="acked / sent warning level")
     link_max_latency_ms: float = bounded(10.0, gt=0.0, le=1000.0, doc="latency warning, ms")
+    link_dead_s: float = bounded(0.2, gt=0.0, le=5.0, doc="no ack this long: link dead, s")
+    link_dead_ack_ratio: float = bounded(
+        0.1, ge=0.0, le=1.0, doc="ack ratio at or below this for link_dead_s: link dead"
+    )
     future_tolerance_s: float = bounded(0.01, gt=0.0, le=1.0, doc="state ahead of the clock, s")
     mocap_rate_min_hz: float = bounded(80.0, gt=0.0, le=1000.0, doc="frame rate band, Hz")
     mocap_rate_max_hz: float = bounded(125.0, gt=0.0, le=1000.0, doc="frame rate band, Hz")

@@ -5,6 +5,9 @@ therefore first moves each vehicle horizontally by its ``leave_xy`` offset (the 
 take-off's sideways join: pad minus slot, so the team spreads to its pads' pattern wherever
 it is), at its current height, then holds there until its column is clear (``descend_from_s``
 is set by the vehicle loop once no vehicle is below it), and only then descends to the floor.
+An **evading** vehicle (the supervisor's ``evade``: a cut or lost vehicle is in its column)
+makes the sideways move at ``EVADE_SPEED_M_S`` instead: a vehicle lost under it climbs into
+it within about 0.8 s of the link's death (docs/safety.md, the fault matrix).
 Same interface as ``VehicleReference.sample``: (n, 6) [p m, v m/s], world frame.
 """
 
@@ -16,6 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 MJ_SPEED = 1.875  # peak speed of a minimum-jerk move of length L over T is MJ_SPEED L / T
+EVADE_SPEED_M_S = 1.0
+"""Peak speed of an evading vehicle's sideways move [m/s]: 0.5 m in 0.94 s, at most
+5.77 L / T^2 = 3.3 m/s^2 (a tilt of 19 deg)."""
 
 
 def _min_jerk(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -27,7 +33,8 @@ def _min_jerk(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 @dataclass(frozen=True)
 class LandingReference:
     """From ``start`` at ``t0_s``: a horizontal move by ``leave_xy`` [m], then a descent to
-    ``floor_z_m``; each minimum-jerk with a peak speed of ``speed_m_s``."""
+    ``floor_z_m``; each minimum-jerk with a peak speed of ``speed_m_s`` (the sideways move
+    at ``leave_speed_m_s`` when it is finite: an evasion)."""
 
     start: np.ndarray
     leave_xy: np.ndarray
@@ -35,11 +42,27 @@ class LandingReference:
     t0_s: float
     speed_m_s: float = 0.3
     descend_from_s: float = math.inf  # when the descent starts [s]; inf: hold after leaving
+    leave_speed_m_s: float = math.nan  # peak speed of the sideways move [m/s]; NaN: speed_m_s
+
+    @property
+    def evading(self) -> bool:
+        return math.isfinite(self.leave_speed_m_s)
 
     @property
     def leave_s(self) -> float:
         dist = float(np.linalg.norm(self.leave_xy))
-        return MJ_SPEED * dist / self.speed_m_s if dist > 1e-3 else 0.0
+        speed = self.leave_speed_m_s if self.evading else self.speed_m_s
+        return MJ_SPEED * dist / speed if dist > 1e-3 else 0.0
+
+    def evade(self, position: np.ndarray, t_s: float) -> LandingReference:
+        """This landing from ``position`` at ``t_s`` with the rest of its sideways move made
+        fast (itself when it already evades or has left the stack)."""
+        if self.evading or t_s >= self.left_at_s:
+            return self
+        target = np.asarray(self.start[:2]) + self.leave_xy
+        return LandingReference(np.asarray(position[:3], dtype=float).copy(),
+                                target - np.asarray(position[:2]), self.floor_z_m, t_s,
+                                self.speed_m_s, leave_speed_m_s=EVADE_SPEED_M_S)  # fmt: skip
 
     @property
     def descend_s(self) -> float:

@@ -2,8 +2,8 @@
 
 Modes: ``idle`` (send nothing), ``zero`` (zero-thrust setpoints: arm, disarm), ``track``
 (follow the team reference), ``hold`` (hold the position where the hold began), ``descend``
-(leave the stack sideways, then descend: :mod:`groundstation.loop.descent`), ``cut`` (zero
-thrust now, latched until the flight ends).
+(leave the stack sideways, then descend: :mod:`groundstation.loop.descent`; fast sideways
+on the supervisor's ``evade``), ``cut`` (zero thrust now, latched until the flight ends).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 
 MODES = ("idle", "zero", "track", "hold", "descend", "cut")
 AIRBORNE = ("takeoff", "formation_hold", "trajectory", "land", "abort")
-ACTIONS = ("ok", "warn", "hold", "land", "cut")
+ACTIONS = ("ok", "warn", "hold", "land", "evade", "cut")
 """Per-vehicle supervisor actions (``Verdict.action_for``)."""
 
 
@@ -32,7 +32,7 @@ def control_mode(phase: str | None, phase_fresh: bool, action: str | None, fails
         return "zero"
     if not phase_fresh or action is None:
         return "descend" if failsafe == "land" else "cut"
-    if action == "land" or phase == "abort":
+    if action in ("land", "evade") or phase == "abort":
         return "descend"
     if action == "hold":
         return "hold"

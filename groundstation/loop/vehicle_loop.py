@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from groundstation.loop.descent import LandingReference
+from groundstation.loop.descent import EVADE_SPEED_M_S, LandingReference
 from groundstation.loop.link_guard import column_clear
 from groundstation.loop.modes import control_mode, on_floor
 
@@ -122,7 +122,7 @@ class VehicleLoop:
             return Tick("stale", status="failsafe")
         x = own.x
         if mode == "descend":
-            ref = self._landing(t_s, x, neighbours)
+            ref = self._landing(t_s, x, neighbours, evade=action == "evade")
             if ref is None:
                 self.latched = "cut"
                 return Tick("cut", status="failsafe")
@@ -152,12 +152,17 @@ class VehicleLoop:
             hover_thrust_n=hover,
         )  # fmt: skip
 
-    def _landing(self, t_s: float, x: np.ndarray, neighbours) -> np.ndarray | None:
+    def _landing(self, t_s: float, x: np.ndarray, neighbours, evade: bool = False):
         """The landing reference over the horizon, or None once landed (then: cut). The
-        descent starts once the sideways move is done and no neighbour is below."""
+        descent starts once the sideways move is done and no neighbour is below; ``evade``
+        (the supervisor's action): the sideways move, or what is left of it, is fast."""
         self.latched = "descend"
         if self.landing is None:
-            self.landing = LandingReference(x[:3].copy(), self.leave_xy, self.floor_z_m, t_s)
+            speed = EVADE_SPEED_M_S if evade else math.nan
+            self.landing = LandingReference(x[:3].copy(), self.leave_xy, self.floor_z_m, t_s,
+                                            leave_speed_m_s=speed)  # fmt: skip
+        elif evade:
+            self.landing = self.landing.evade(x, t_s)
         landing = self.landing
         if (not math.isfinite(landing.descend_from_s) and t_s >= landing.left_at_s
                 and column_clear(x, neighbours, self.column_radius_m)):  # fmt: skip

@@ -7,7 +7,11 @@ the most severe action that reaches it (ok < warn < hold < land < cut): a plain 
 the finding's vehicles, an ``_all`` action or a team finding every vehicle. Then the
 **downwash column**: a vehicle below a cut one, closer horizontally than
 ``downwash_radius_m``, lands at once (a falling vehicle and the loss of its downwash both hit
-the vehicles under it; their landing first moves sideways out of the column). The team
+the vehicles under it; their landing first moves sideways out of the column). A **lost**
+vehicle (a finding of rule LOST: its radio link is dead, so the ground cannot command it) is
+cut too, and the vehicles **above** it in its column evade as well: the firmware holds a lost
+vehicle's last thrust until its watchdogs stop it, so one under others climbs into them, one
+over others falls onto them. The team
 level is the worst level the actions imply (cut -> stop, land -> land, hold and warn -> warn).
 """
 
@@ -19,8 +23,10 @@ from dataclasses import dataclass
 
 from groundstation.messages import ACTION_LEVEL
 
-ORDER = ("ok", "warn", "hold", "land", "cut")
+ORDER = ("ok", "warn", "hold", "land", "evade", "cut")
 LEVELS = ("ok", "warn", "land", "stop")
+LOST = "link_dead"
+"""The rule (rules_team.dead_links) whose vehicle is lost: its column above and below lands."""
 
 
 def worse(a: str, b: str) -> str:
@@ -84,16 +90,17 @@ def resolve(
         level = worst_level(level, ACTION_LEVEL[f.base])
         for v in targets(f, vehicles):
             actions[v] = worse(actions[v], f.base)
+    lost = {v for f in found if f.rule == LOST for v in targets(f, vehicles)}
     for cut in [v for v in vehicles if actions[v] == "cut" and v in positions]:
-        for v in below(cut, vehicles, positions, downwash_radius_m):
-            if ORDER.index(actions[v]) < ORDER.index("land"):
-                actions[v] = "land"
+        column = [(v, "below") for v in below(cut, vehicles, positions, downwash_radius_m)]
+        if cut in lost:
+            column += [(v, "above") for v in above(cut, vehicles, positions, downwash_radius_m)]
+        for v, where in column:
+            if ORDER.index(actions[v]) < ORDER.index("evade"):
+                actions[v] = "evade"
                 level = worst_level(level, "land")
-                found.append(
-                    Finding(
-                        "downwash_column", "land", f"{v}: below cut {cut} (downwash column)", (v,)
-                    )
-                )
+                what = f"lost {cut} (its column)" if cut in lost else f"cut {cut} (downwash column)"
+                found.append(Finding("downwash_column", "evade", f"{v}: {where} {what}", (v,)))
     return Resolution(actions, level, tuple(found))
 
 
@@ -104,12 +111,27 @@ def below(
     radius_m: float,
 ) -> list[str]:
     """The vehicles lower than ``vehicle`` within ``radius_m`` of its vertical axis."""
-    top = positions[vehicle]
+    return _column(vehicle, vehicles, positions, radius_m, lower=True)
+
+
+def above(
+    vehicle: str,
+    vehicles: Sequence[str],
+    positions: Mapping[str, Sequence[float]],
+    radius_m: float,
+) -> list[str]:
+    """The vehicles higher than ``vehicle`` within ``radius_m`` of its vertical axis."""
+    return _column(vehicle, vehicles, positions, radius_m, lower=False)
+
+
+def _column(vehicle, vehicles, positions, radius_m: float, lower: bool) -> list[str]:
+    centre = positions[vehicle]
     out = []
     for v in vehicles:
         p = positions.get(v)
         if v == vehicle or p is None:
             continue
-        if p[2] < top[2] and math.hypot(p[0] - top[0], p[1] - top[1]) < radius_m:
+        side = p[2] < centre[2] if lower else p[2] > centre[2]
+        if side and math.hypot(p[0] - centre[0], p[1] - centre[1]) < radius_m:
             out.append(v)
     return out

@@ -78,6 +78,19 @@ class Battery:
 
 
 @dataclass(frozen=True)
+class LinkWatch:
+    """When a vehicle's link last answered: ``acked`` (the cumulative count last seen),
+    ``acked_s`` (supervisor clock [s] of the LinkStats whose count grew; NaN: no ack yet),
+    ``sent_at_ack`` (the cumulative sent count then), ``low_since_s`` (since when the recent
+    ack ratio is at or below ``link_dead_ack_ratio``; NaN: it is not, or unknown)."""
+
+    acked: int = 0
+    acked_s: float = NAN
+    sent_at_ack: int = 0
+    low_since_s: float = NAN
+
+
+@dataclass(frozen=True)
 class Controller:
     """Recent controller samples: (heard s, status) and (stamp s, cumulative late ticks)."""
 
@@ -97,6 +110,7 @@ class Memory:
     rejected: Mapping[str, Rejected] = field(default_factory=dict)
     links: Mapping[str, LinkStats] = field(default_factory=dict)
     link_heard_s: Mapping[str, float] = field(default_factory=dict)
+    link_watch: Mapping[str, LinkWatch] = field(default_factory=dict)
     battery: Mapping[str, Battery] = field(default_factory=dict)
     health: MocapHealth | None = None
     health_heard_s: float = NAN
@@ -153,12 +167,15 @@ def remember_heartbeat(memory: Memory, msg: Heartbeat, heard_at_s: float) -> Mem
 def remember_link(
     memory: Memory, msg: LinkStats, now_s: float, settings: SupervisorSettings
 ) -> Memory:
-    """Link counters and the battery: the load-compensated voltage and its limit timers."""
+    """Link counters (and when the link last answered: :func:`watch_link`) and the battery:
+    the load-compensated voltage and its limit timers."""
     v = msg.vehicle
+    watch = watch_link(memory.link_watch.get(v), msg, now_s, settings.link_dead_ack_ratio)
     out = replace(
         memory,
         links={**memory.links, v: msg},
         link_heard_s={**memory.link_heard_s, v: now_s},
+        link_watch={**memory.link_watch, v: watch},
     )
     if math.isnan(msg.battery_v):
         return out
@@ -173,6 +190,23 @@ def remember_link(
         _since(old.below_critical_since_s, ocv < limits.critical_v, now_s),
     )
     return replace(out, battery={**memory.battery, v: new})
+
+
+def watch_link(old: LinkWatch | None, msg: LinkStats, now_s: float, dead_ratio: float) -> LinkWatch:
+    """``old`` after ``msg``: an ack count that grew is an answer at ``now_s``; one that shrank
+    is a restarted link process (its counters start again: the last answer's time stands, the
+    packets unanswered count from the restart). A NaN ack ratio (nothing in the window, or a
+    link that knows no acks) is no evidence of a low ratio."""
+    old = old or LinkWatch()
+    low = math.isfinite(msg.ack_ratio) and msg.ack_ratio <= dead_ratio
+    low_since = _since(old.low_since_s, low, now_s)
+    if msg.acked < old.acked:  # restarted counters
+        if msg.acked > 0:
+            return LinkWatch(msg.acked, now_s, msg.sent, low_since)
+        return LinkWatch(0, old.acked_s, 0, low_since)
+    if msg.acked > old.acked:
+        return LinkWatch(msg.acked, now_s, msg.sent, low_since)
+    return replace(old, low_since_s=low_since)
 
 
 def remember_health(memory: Memory, msg: MocapHealth, now_s: float) -> Memory:

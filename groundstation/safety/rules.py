@@ -3,14 +3,16 @@
 :func:`judge` runs every rule on the memory at ``t_s`` (the supervisor's flight clock, s) and
 resolves the findings into one action per vehicle (actions.py): each rule's action comes from
 ``[supervisor.actions]``; a tumbling vehicle, one that keeps leaving the geofence, and one
-already cut are cut alone, and the vehicles in the downwash column below a cut vehicle land.
+already cut are cut alone, and the vehicles in the downwash column below a cut vehicle land;
+a vehicle whose radio link is dead is lost: cut, and its column above and below lands.
 The rules (docs/safety.md says what each does, its default action, and why):
 
 - vehicles (rules_vehicle.py): separation ellipsoid, geofence with look-ahead and escalation,
   tumble;
 - motion capture (rules_mocap.py): staleness, stamps from the future, frame rate, occlusion,
   rejected outliers;
-- team (rules_team.py): heartbeats, radio links, batteries (load-compensated), controllers;
+- team (rules_team.py): heartbeats, radio links (degraded: a warning; dead: the vehicle is
+  lost), batteries (load-compensated), controllers;
   the hover thrust against what should hold the vehicle (hover_watch.py: a calibration that
   does not match the firmware).
 
@@ -88,8 +90,8 @@ class Judgement:
 
 VEHICLE_RULES = (rules_vehicle.separation, rules_vehicle.geofence, rules_vehicle.tumble)
 MOCAP_RULES = (rules_mocap.staleness, rules_mocap.future_stamps, rules_mocap.health)
-TEAM_RULES = (rules_team.heartbeats, rules_team.links, rules_team.batteries, rules_team.controllers,
-              hover_watch.hover_thrust)  # fmt: skip
+TEAM_RULES = (rules_team.heartbeats, rules_team.links, rules_team.dead_links,
+              rules_team.batteries, rules_team.controllers, hover_watch.hover_thrust)  # fmt: skip
 
 
 def findings(settings: SupervisorSettings, team: Team, memory: Memory, t_s: float) -> list:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from groundstation.safety.actions import Finding
+from groundstation.safety.actions import LOST, Finding
 
 SOLVES = ("ok", "late", "fallback_plan", "hover")
 """Statuses of a controller step (groundstation/control/mpc.py); other statuses are loop
@@ -21,6 +21,9 @@ RAN_OUT = "hover"
 """The fallback plan ran out: the vehicle flies a blind hover input (mpc.py STATUS_HOVER)."""
 MIN_SOLVES = 5
 """Fewer samples in the window say nothing about a failure fraction."""
+DEAD_MIN_UNANSWERED = 10
+"""Packets sent without an answer before a silent link counts as dead: a link the ground
+sends nothing (a vehicle its onboard commander lands) is quiet, not dead."""
 
 
 def heartbeats(settings, team, memory, t_s) -> list[Finding]:
@@ -69,6 +72,33 @@ def links(settings, team, memory, t_s) -> list[Finding]:
                     (v,),
                 )
             )
+    return out
+
+
+def dead_links(settings, team, memory, t_s) -> list[Finding]:
+    """A vehicle whose link is dead, not merely degraded: no packet acknowledged for
+    ``link_dead_s`` while at least DEAD_MIN_UNANSWERED were sent since the last answer, or
+    the recent ack ratio at or below ``link_dead_ack_ratio`` for ``link_dead_s``. The vehicle
+    is lost (a fixed ``cut``: nothing sent to it arrives, the stop is sent in case packets
+    resume) and :func:`groundstation.safety.actions.resolve` lands its column, above and
+    below. Without link health, or with a link that never answered and a NaN ratio (it knows
+    no acks), nothing is known: no finding (a silent link process is the heartbeat rule's)."""
+    out = []
+    for v in team.vehicles:
+        s, w = memory.links.get(v), memory.link_watch.get(v)
+        if s is None or w is None:
+            continue
+        unanswered = s.sent - w.sent_at_ack
+        silent_s = t_s - w.acked_s  # NaN: it never answered
+        low_s = t_s - w.low_since_s
+        if silent_s >= settings.link_dead_s and unanswered >= DEAD_MIN_UNANSWERED:
+            why = f"no packet acknowledged for {silent_s:.2f} s ({unanswered} sent)"
+        elif low_s >= settings.link_dead_s:
+            why = (f"ack ratio {s.ack_ratio:.2f} <= {settings.link_dead_ack_ratio:g} "
+                   f"for {low_s:.2f} s")  # fmt: skip
+        else:
+            continue
+        out.append(Finding(LOST, "cut", f"{v}: link dead ({why}): lost", (v,)))
     return out
 
 

@@ -75,12 +75,17 @@ def fly(tmp_path, *faults) -> Flight:
     return flight
 
 
-def assert_safe(flight: Flight, hard=frozenset()):
-    """The fault matrix's outcome; ``hard``: vehicles allowed a fall (cut in the air)."""
+def assert_safe(flight: Flight, hard=frozenset(), lost=frozenset()):
+    """The fault matrix's outcome; ``hard``: vehicles allowed a fall (cut in the air);
+    ``lost``: vehicles the ground cannot command (a dead link: the firmware flies them until
+    its watchdogs stop them), allowed a climb too."""
     tracks = flight.tracks
     assert outcome.closest_approach(tracks) > 0.1, outcome.closest_approach(tracks)
     assert not flight.kinds("collision", after_s=0.0)
-    assert outcome.worst_climb(tracks, T_FAULT_S) < 0.3, outcome.highest_after(tracks, T_FAULT_S)
+    commanded = {v: t for v, t in tracks.items() if v not in lost}
+    assert outcome.worst_climb(commanded, T_FAULT_S) < 0.3, outcome.highest_after(
+        tracks, T_FAULT_S
+    )
     assert outcome.on_the_floor(tracks, flight.floors), outcome.final_heights(tracks)
     soft = {v: t for v, t in tracks.items() if v not in hard}
     assert outcome.worst_impact_speed(soft, flight.floors) < IMPACT_M_S
@@ -140,6 +145,34 @@ def test_20_percent_packet_loss_on_one_vehicle_warns_about_it_alone(tmp_path):
     assert "cf3: link ack ratio" in warned and "cf1:" not in warned
     assert "abort" not in " ".join(flight.phases())  # a warning: the flight goes on
     assert not flight.kinds("link_failsafe")
+    assert "link dead" not in flight.reasons() and not flight.kinds("vehicle_cut")
+
+
+@pytest.mark.parametrize(("dead", "healthy", "where"), [("cf3", "cf1", "above"),
+                                                        ("cf1", "cf3", "below")])  # fmt: skip
+def test_a_dead_link_loses_its_vehicle_and_the_other_leaves_its_column_at_once(
+    tmp_path, dead, healthy, where
+):
+    """Every packet to one vehicle lost from the fault on: the firmware holds its last
+    setpoint (levelled after 0.5 s) until its emergency-stop watchdog stops it, about 0.8 s
+    after the fault. The bottom vehicle, holding 1.6 x its weight under the other's
+    downwash, climbs 0.6 m through the top one's height; the top one falls through the
+    bottom one's. The dead-link rule loses the vehicle (cut, latched: the stop goes out in
+    case packets resume) within link_dead_s + one LinkStats period, and the other one, in
+    its column, evades: it leaves the column at the evasion speed, then lands guided."""
+    flight = fly(tmp_path, Fault("packet_loss", T_FAULT_S, 100.0, dead, 1.0))
+    assert_safe(flight, hard={dead}, lost={dead})
+    cut = [e for e in flight.kinds("vehicle_cut", "supervisor") if e.vehicle == dead]
+    assert cut and f"{dead}: link dead" in cut[0].detail, flight.reasons()
+    assert cut[0].t_s - T_FAULT_S < 0.35  # link_dead_s 0.2, LinkStats every 0.1 s
+    assert f"{healthy}: {where} lost {dead} (its column)" in flight.reasons()
+    assert f"[{healthy} evade" in flight.reasons() or f"{healthy} evade]" in flight.reasons()
+    assert "formation_hold -> abort" in flight.phases()
+    t, x = flight.tracks[healthy]
+    assert outcome.worst_climb({healthy: (t, x)}, T_FAULT_S) < 0.1
+    moved = abs(x[t <= cut[0].t_s + 0.6, 1][-1] - x[t <= cut[0].t_s, 1][-1])
+    assert moved > 0.15, moved  # sideways out of the column within 0.6 s of the verdict
+    assert outcome.worst_impact_speed({healthy: (t, x)}, flight.floors) < IMPACT_M_S
 
 
 def test_a_controller_returning_nan_lands_the_team(tmp_path):

@@ -1,5 +1,6 @@
 """Supervisor rules: each trips at its threshold with its configured action and scope; a
-tumbling or cut vehicle is cut alone and the vehicles below it land; the team level is the
+tumbling or cut vehicle is cut alone and the vehicles below it evade (land, leaving the
+column fast); the team level is the
 worst; stamps from the future are refused, never latched."""
 
 import dataclasses
@@ -221,13 +222,13 @@ def tilted_for(seconds, tilt_deg, t0=10.0, mem=None):
     return mem, t
 
 
-def test_a_tilt_warns_and_a_tumble_cuts_that_vehicle_and_lands_the_ones_below():
+def test_a_tilt_warns_and_a_tumble_cuts_that_vehicle_and_lands_the_ones_below_evading():
     short, t = tilted_for(0.5 * SUP.tumble_s, SUP.tilt_max_deg + 10)
     j = judge(short, t)
     assert j.actions == ("warn", "ok", "ok") and "tilted 70 deg" in j.reasons[0]
     long, t = tilted_for(SUP.tumble_s + 0.02, SUP.tilt_max_deg + 10)
     j = judge(long, t)
-    assert j.actions == ("cut", "land", "land") and j.level == "stop"
+    assert j.actions == ("cut", "evade", "evade") and j.level == "stop"
     assert "tumbling" in j.reasons[0]
     assert "cf3: below cut cf1 (downwash column)" in j.reasons
     assert j.cut == {"cf1": j.reasons[0]}
@@ -245,7 +246,7 @@ def test_a_cut_is_latched_and_keeps_the_column_below_landing():
     mem = rules.remember_cuts(mem, j.cut)
     upright, t2 = tilted_for(0.1, 0.0, t + 0.01, mem)  # the mocap says upright again
     j2 = judge(upright, t2)
-    assert j2.actions == ("cut", "land", "land") and "cut earlier" in j2.reasons[0]
+    assert j2.actions == ("cut", "evade", "evade") and "cut earlier" in j2.reasons[0]
     assert rules.remember_cuts(upright, j2.cut) is upright
 
 
@@ -257,7 +258,7 @@ def test_only_the_vehicles_in_the_column_land():
         positions,
         SUP.downwash_radius_m,
     )
-    assert res.actions == {"cf1": "cut", "cf2": "land", "cf3": "ok"}
+    assert res.actions == {"cf1": "cut", "cf2": "evade", "cf3": "ok"}
     # a vehicle above the cut one is not in its column
     res = resolve(
         [Finding("tumble", "cut", "cf3 tumbling", ("cf3",))], VEHICLES, STACK, SUP.downwash_radius_m
@@ -273,7 +274,7 @@ def test_only_the_vehicles_in_the_column_land():
         ("hold_all", ("hold", "hold", "hold"), "warn"),
         ("land", ("land", "ok", "ok"), "land"),
         ("land_all", ("land", "land", "land"), "land"),
-        ("cut", ("cut", "land", "land"), "stop"),
+        ("cut", ("cut", "evade", "evade"), "stop"),
         ("cut_all", ("cut", "cut", "cut"), "stop"),
     ],
 )
@@ -305,7 +306,7 @@ def test_a_judgement_makes_a_consistent_verdict():
         vehicles=j.vehicles,
         actions=j.actions,
     )
-    assert v.action_for("cf1") == "cut" and v.action_for("cf3") == "land"
+    assert v.action_for("cf1") == "cut" and v.action_for("cf3") == "evade"
 
 
 def test_tilt_angle():
