@@ -194,16 +194,15 @@ def remember_link(
 
 def watch_link(old: LinkWatch | None, msg: LinkStats, now_s: float, dead_ratio: float) -> LinkWatch:
     """``old`` after ``msg``: an ack count that grew is an answer at ``now_s``; one that shrank
-    is a restarted link process (its counters start again: the last answer's time stands, the
-    packets unanswered count from the restart). A NaN ack ratio (nothing in the window, or a
-    link that knows no acks) is no evidence of a low ratio."""
+    is a restarted link process (the standby that took the radio): its counters start again,
+    and the silence is counted from its first report, not from the dead process's last
+    answer (a restart takes longer than ``link_dead_s``). A NaN ack ratio (nothing in the
+    window, or a link that knows no acks) is no evidence of a low ratio."""
     old = old or LinkWatch()
     low = math.isfinite(msg.ack_ratio) and msg.ack_ratio <= dead_ratio
     low_since = _since(old.low_since_s, low, now_s)
     if msg.acked < old.acked:  # restarted counters
-        if msg.acked > 0:
-            return LinkWatch(msg.acked, now_s, msg.sent, low_since)
-        return LinkWatch(0, old.acked_s, 0, low_since)
+        return LinkWatch(msg.acked, now_s, msg.sent if msg.acked > 0 else 0, low_since)
     if msg.acked > old.acked:
         return LinkWatch(msg.acked, now_s, msg.sent, low_since)
     return replace(old, low_since_s=low_since)

@@ -80,8 +80,8 @@ def dead_links(settings, team, memory, t_s) -> list[Finding]:
     ``link_dead_s`` while at least DEAD_MIN_UNANSWERED were sent since the last answer, or
     the recent ack ratio at or below ``link_dead_ack_ratio`` for ``link_dead_s``. The vehicle
     is lost (a fixed ``cut``: nothing sent to it arrives, the stop is sent in case packets
-    resume) and :func:`groundstation.safety.actions.resolve` lands its column, above and
-    below. Without link health, or with a link that never answered and a NaN ratio (it knows
+    resume) and :func:`groundstation.safety.actions.resolve` has its column, above and
+    below, evade. Without link health, or with a link that never answered and a NaN ratio (it knows
     no acks), nothing is known: no finding (a silent link process is the heartbeat rule's)."""
     out = []
     for v in team.vehicles:

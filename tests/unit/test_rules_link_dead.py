@@ -63,12 +63,12 @@ def test_a_healthy_link_is_not_dead():
 
 def test_a_link_silent_for_link_dead_s_loses_its_vehicle_and_its_column_evades():
     mem, t, counts = flying()
-    mem, t2, _ = stream(mem, "cf2", t, SUP.link_dead_s - PERIOD_S, 0.0, counts["cf2"])
+    mem, t2, c = stream(mem, "cf2", t, SUP.link_dead_s - PERIOD_S, 0.0, counts["cf2"])
     mem = fresh(mem, t2)
     early = judge(mem, t2)
     assert "link dead" not in " ".join(early.reasons)  # not yet: only the warning
     assert early.actions == ("ok", "warn", "ok")
-    mem, t3, _ = stream(mem, "cf2", t2, 2 * PERIOD_S, 0.0, (counts["cf2"][0] + 20, 0))
+    mem, t3, _ = stream(mem, "cf2", t2, 2 * PERIOD_S, 0.0, c)
     mem = fresh(mem, t3)
     j = judge(mem, t3)
     assert j.actions == ("evade", "cut", "evade") and j.level == "stop"
@@ -140,13 +140,17 @@ def test_silence_without_sending_is_quiet_not_dead():
 
 
 def test_a_restarted_link_process_counts_from_its_restart():
+    """The standby takes the radio 0.5 s after the active process's last report: its
+    counters start again, its silence counts from its first report."""
     mem, t, counts = flying()
-    mem = rules.remember_link(mem, stats("cf2", t + 0.05, 5, 5, 1.0), t + 0.05, SUP)  # restart
-    assert dead_links(SUP, TEAM, mem, t + 0.05 + 2 * SUP.link_dead_s) == [], "it answered"
-    mem, t2, _ = stream(mem, "cf2", t + 0.05, 0.5, 1.0, (5, 5))
+    t1 = t + 0.5
+    mem = rules.remember_link(mem, stats("cf2", t1, 12, 0, 0.0), t1, SUP)  # not answered yet
+    assert lost(dead_links(SUP, TEAM, mem, t1)) == [], "not the old process's silence"
+    mem = rules.remember_link(mem, stats("cf2", t1 + 0.1, 40, 28, 0.7), t1 + 0.1, SUP)
+    mem, t2, _ = stream(mem, "cf2", t1 + 0.1, 0.5, 1.0, (40, 28))
     assert dead_links(SUP, TEAM, mem, t2) == []
-    gone = rules.remember_link(mem, stats("cf2", t2 + 0.1, 0, 0), t2 + 0.1, SUP)  # again
-    gone, t3, _ = stream(gone, "cf2", t2 + 0.1, 0.5, 0.0, (0, 0))
+    gone = rules.remember_link(mem, stats("cf2", t2 + 0.1, 20, 0), t2 + 0.1, SUP)  # again
+    gone, t3, _ = stream(gone, "cf2", t2 + 0.1, 0.5, 0.0, (20, 0))
     assert [f.vehicles for f in lost(dead_links(SUP, TEAM, gone, t3))] == [("cf2",)]
 
 
