@@ -239,12 +239,14 @@ class Launcher:
                                  else "pre-arm checks pass")  # fmt: skip
             self.prearm = reasons
             seen_all = not reasons
-        landed = seen_all and all(
-            on_floor(s.position_m, s.velocity_m_s, self.config.vehicles[v].pad_m[2])
-            for v, s in fresh.items()
-        )
         v = self.seen.verdict
         level = v.level if v is not None and now - v.t_s <= VERDICT_GRACE * v.valid_for_s else None
+        cut = {n for n, a in zip(v.vehicles, v.actions, strict=True) if a == "cut"} if level else ()
+        landed = all(  # a cut vehicle's motors are off (latched): nothing to wait for
+            n in cut or (n in fresh and on_floor(fresh[n].position_m, fresh[n].velocity_m_s,
+                                                 self.config.vehicles[n].pad_m[2]))
+            for n in self.config.vehicle_names
+        )  # fmt: skip
         abort = self._poll_children()
         self.abort_reason = self.abort_reason or abort
         abort = self.abort_reason

@@ -28,6 +28,7 @@ from typing import Any, Literal
 Vec = tuple[float, ...]
 
 Source = Literal["mocap", "plant", "replay"]
+Refusal = Literal["", "jump", "swap", "flip", "bad"]
 CommandStatus = Literal["ok", "fallback_plan", "hover", "failsafe"]
 VerdictLevel = Literal["ok", "warn", "land", "stop"]
 ProcessState = Literal["starting", "ready", "flying", "landing", "done", "failed"]
@@ -228,6 +229,11 @@ class Message:
                 object.__setattr__(self, field_name, value)
 
 
+def _default(value: Any, spec: Any) -> Any:
+    """``spec`` (a field made by the helpers above) with a default, for fields added later."""
+    return dataclasses.field(default=value, metadata=spec.metadata)
+
+
 @functools.cache
 def _checks(cls: type[Message]) -> tuple[tuple[str, str, Check], ...]:
     return tuple(
@@ -245,7 +251,17 @@ class VehicleState(Message):
     velocity_m_s: Vec = vector(3, "body origin velocity, world frame, m/s")
     quaternion_xyzw: Vec = quaternion("attitude [qx, qy, qz, qw], body to world")
     body_rates_rad_s: Vec = vector(3, "angular velocity, body frame, rad/s (zeros if unknown)")
-    valid: bool = flag("False when the body was occluded (fields then hold the last estimate)")
+    valid: bool = flag(
+        "False when the body was occluded or its pose refused (fields then hold the last estimate)"
+    )
+    refused: Refusal = _default(
+        "",
+        choice(
+            Refusal,
+            "why the outlier gate refused the pose (valid False; groundstation/loop/estimator"
+            ".py); '' when accepted or occluded",
+        ),
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -306,11 +322,6 @@ ACTION_LEVEL: dict[str, str] = {"ok": "ok", "warn": "warn", "hold": "warn", "lan
 """The team level a vehicle action implies at least (hold has no level of its own: warn)."""
 _LEVEL_ACTION = {"ok": "ok", "warn": "warn", "land": "land", "stop": "cut"}
 _LEVEL_ORDER = ("ok", "warn", "land", "stop")
-
-
-def _default(value: Any, spec: Any) -> Any:
-    """``spec`` (a field made by the helpers above) with a default, for fields added later."""
-    return dataclasses.field(default=value, metadata=spec.metadata)
 
 
 @dataclass(frozen=True, kw_only=True)

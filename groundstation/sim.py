@@ -245,9 +245,13 @@ def _observe(team, frame, gate, writer, sup, now_s) -> None:
             continue
         others = [o.track.position_m for o in team.values() if o is not v and o.track]
         step = estimator.update(gate, v.track, frame.t_s, body.position_m,
-                                body.quaternion_xyzw, others)  # fmt: skip
+                                body.quaternion_xyzw, others, now_s)  # fmt: skip
         v.track = step.track
         if not step.accepted:
+            if sup and step.track is not None:  # published unseen, with why
+                t = step.track
+                x = np.r_[t.position_m, t.velocity_m_s, t.quaternion_xyzw]
+                sup.state(v.name, frame.t_s, x, now_s, refused=step.reason)
             continue
         t = step.track
         v.observed = Observation(frame.t_s, np.r_[t.position_m, t.velocity_m_s, t.quaternion_xyzw])

@@ -6,7 +6,8 @@ clock, the same pure cores the runtime's supervisor and launcher run: the rules
 the link guards' own cuts too, as the supervisor latches their ``vehicle_cut`` events) and the
 flight sequence (groundstation.sequence: connect until the verdict is ok, arm, the reference
 phases, ``abort`` on a land or stop verdict, disarm once everyone is on the floor). What the
-processes publish is fed from the simulation: accepted mocap states (``state/<v>``), the
+processes publish is fed from the simulation: mocap states (``state/<v>``: accepted, or
+refused by the gate and unseen), the
 mocap health (frame rate, occlusion, rejected poses over the last second, at 4 Hz), each
 controller's status and late ticks (``timing``, 10 Hz) and each radio link's counters
 (``link``, 10 Hz). The team has no supervised processes: there are none to fall silent.
@@ -68,12 +69,13 @@ class SimSupervisor:
 
     # -- what the processes would publish ---------------------------------------------------
 
-    def state(self, vehicle: str, t_s: float, x: np.ndarray, now_s: float) -> None:
-        """An accepted mocap state (10-state) measured at ``t_s``, arrived at ``now_s``."""
+    def state(self, vehicle: str, t_s: float, x: np.ndarray, now_s: float, refused="") -> None:
+        """A mocap state (10-state) measured at ``t_s``, arrived at ``now_s``: accepted, or
+        ``refused`` by the outlier gate (then unseen, ``x`` the last estimate)."""
         msg = VehicleState(t_s=t_s, seq=self._seq(), vehicle=vehicle, source="mocap",
                            position_m=tuple(x[0:3]), velocity_m_s=tuple(x[3:6]),
                            quaternion_xyzw=tuple(x[6:10]), body_rates_rad_s=(0.0, 0.0, 0.0),
-                           valid=True)  # fmt: skip
+                           valid=not refused, refused=refused)  # fmt: skip
         self.memory = rules.remember_state(self.memory, msg, now_s, self.settings)
 
     def frame(self, t_s: float, seen: set[str], rejected: dict[str, int]) -> None:
@@ -138,8 +140,9 @@ class SimSupervisor:
             self._judge(t_s)
             self.next_verdict_s = max(self.next_verdict_s + self.settings.verdict_period_s, t_s)
         seen_all = all(v in observations for v in self.team.vehicles)
-        landed = seen_all and all(
-            on_floor(o.x[0:3], o.x[3:6], self.floors[v]) for v, o in observations.items()
+        landed = seen_all and all(  # a cut vehicle's motors are off: nothing to wait for
+            v in self.memory.cut or on_floor(o.x[0:3], o.x[3:6], self.floors[v])
+            for v, o in observations.items()
         )
         level = self.judgement.level if self._fresh(t_s) else None
         self.seq, moves = sq.advance(

@@ -236,7 +236,7 @@ class MocapGate:
     slack_m: float = bounded(0.03, ge=0.0, le=1.0, doc="noise and filter lag, m")
     slack_rad: float = bounded(0.1, ge=0.0, le=3.2, doc="attitude noise, rad")
     swap_radius_m: float = bounded(0.05, ge=0.0, le=1.0, doc="onto another vehicle, m")
-    reacquire_s: float = bounded(0.5, gt=0.0, le=10.0, doc="rejected this long: restart, s")
+    future_s: float = bounded(0.05, ge=0.0, le=1.0, doc="stamped further ahead: refused, s")
 
 
 @dataclass(frozen=True)

@@ -7,35 +7,41 @@ vehicle's rigid body is present.
 Velocity is not measured: it is the backward difference of positions through a first-order
 low-pass filter, ``v_k = v_{k-1} + a (dp / dt - v_{k-1})`` with ``a = dt / (dt + tau)`` and
 ``tau = 1 / (2 pi cutoff_hz)``; ``dt`` is the time between the poses actually accepted, so
-occlusions lengthen it. The first pose, and the first after a gap longer than ``max_gap_s``,
-give zero velocity.
+occlusions lengthen it. The first pose, and the first after a gap longer than ``max_gap_s``
+(no pose of the body at all, accepted or refused), give zero velocity.
 
 The **outlier gate** rejects a pose no Crazyflie can fly, measured against the last accepted
 pose ``dt`` seconds earlier:
 
 - ``jump``: the position is further than ``a_max dt^2 / 2 + slack_m`` from where the last
-  estimate (position + velocity x dt) puts it, or implies a speed above ``max_speed_m_s``
-  (the envelope grows with dt: after an occlusion a larger move is flyable);
+  estimate (position + velocity x dt) puts it, or implies a speed above ``max_speed_m_s``;
 - ``swap``: a pose off the estimate that lands within ``swap_radius_m`` of another vehicle's
   last position, or nearer to it than to the estimate (two rigid bodies exchanged by the
   mocap system; the caller passes the others' positions), whatever the time since the last
   pose;
 - ``flip``: the attitude turned by more than ``max_rate_rad_s dt + slack_rad`` (a symmetric
-  marker set solved the wrong way round).
+  marker set solved the wrong way round, or a tumble faster than the gyro's range);
+- ``bad``: not a pose (a non-finite number, a zero quaternion, a stamp not after the last
+  pose's or ahead of the caller's clock).
 
-A rejected pose leaves the estimate unchanged and is counted; the caller publishes the
-vehicle as unseen (``valid = False``). A gate that kept rejecting would lock the estimate
-out forever if the last accepted pose was the wrong one, so after ``reacquire_s`` of
-rejections the next pose is accepted as a fresh start (zero velocity, counted in
-``reacquired``). By then the supervisor's staleness rule has already acted. A swapped body
-is never reacquired: neither a swap, nor (after rejections or a gap) a pose nearer another
-vehicle's last position than the vehicle's own: it is the other vehicle's body (which moves
-on from where it was last accepted, so the swap test alone lets it through after a while),
-and a track restarted on it flies the vehicle on the other's state (in the fault matrix a 1
-s swap in the two-stack so made the top vehicle climb 0.5-0.7 m). The vehicle stays unseen,
-as an occluded one, until a pose nearer its own last position comes.
+The envelopes grow with ``dt``, so on their own they would let a persistent offset through
+once it is flyable (0.5 m after 0.16 s; any attitude after 0.09 s). A refused pose therefore
+starts a **candidate**: the track of the refused poses, filtered like the estimate, its turn
+rate measured, and continued by every refused pose that is a flyable move of it (its own
+one-frame position gate; any turn rate, so a tumble is one candidate). While a candidate
+runs, a pose is accepted only if it passes the gate against the estimate *and* is nearer the
+estimate's prediction than the candidate's (position miss over ``slack_m`` plus turn over
+``slack_rad``): the body back where the vehicle is, after a glitch. A candidate never
+replaces the estimate while poses keep coming: the ground cannot tell an offset body from a
+wrong estimate, and flying a vehicle 0.5 m off in a stack is worse than not seeing it. So a
+vehicle whose poses stay refused is unseen (valid False) and the staleness rule and the link
+guard's blind paths take it, as an occluded one; only a pose after a gap of ``max_gap_s``
+with no pose at all starts a fresh track (counted in ``reacquired``), and never one nearer
+another vehicle's last position than its own (a swapped body: a track restarted on it flew
+the top vehicle of the two-stack 0.5-0.7 m up in the fault matrix).
 
-Quaternions are ``[qx, qy, qz, qw]`` (body to world); positions world frame [m].
+Quaternions are ``[qx, qy, qz, qw]`` (body to world, normalised on input); positions world
+frame [m].
 """
 
 from __future__ import annotations
@@ -47,6 +53,8 @@ from dataclasses import dataclass, replace
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
+REASONS = ("jump", "swap", "flip", "bad")
+"""Why a pose was refused (Update.reason)."""
 
 
 @dataclass(frozen=True)
@@ -59,7 +67,8 @@ class EstimatorSettings:
     when cut: 31 m/s^2, rounded up to 40. ``max_rate_rad_s``: the BMI088 gyro's 2000 deg/s
     range (35 rad/s). ``slack_m`` / ``slack_rad``: mocap noise and the filter lag of the
     velocity over one frame. ``swap_radius_m``: closer than half a body length to another
-    vehicle's last position.
+    vehicle's last position. ``future_s``: a pose stamped further ahead of the caller's clock
+    is refused (accepted, it would lock out every true pose after it).
     """
 
     cutoff_hz: float = 20.0
@@ -70,7 +79,7 @@ class EstimatorSettings:
     slack_m: float = 0.03
     slack_rad: float = 0.1
     swap_radius_m: float = 0.05
-    reacquire_s: float = 0.5
+    future_s: float = 0.05
 
     def __post_init__(self) -> None:
         if not self.cutoff_hz > 0.0:
@@ -87,8 +96,9 @@ class Track:
     """One vehicle's estimate: the last accepted pose at ``t_s`` [s] and its filtered velocity.
 
     ``rejected_since_s`` is when the current run of rejections began (NaN: none);
-    ``rejected`` counts every rejected pose, ``reacquired`` every fresh start after
-    ``reacquire_s`` of rejections.
+    ``rejected`` counts every rejected pose, ``reacquired`` every fresh start after a gap
+    that followed rejections. ``candidate``: the track of the current run's refused poses
+    (None: none), its attitude propagated with ``rate_rad_s`` (a tumble turns steadily).
     """
 
     t_s: float
@@ -98,15 +108,18 @@ class Track:
     rejected: int = 0
     reacquired: int = 0
     rejected_since_s: float = math.nan
+    candidate: Track | None = None
+    rate_rad_s: Vec3 = ZERO3  # a candidate's turn rate, world frame (the estimate's: zero)
 
 
 @dataclass(frozen=True)
 class Update:
-    """What one pose did: the new track, whether the pose was accepted, why not."""
+    """What one pose did: the new track (None: no pose accepted yet), whether the pose was
+    accepted, why not (one of REASONS)."""
 
-    track: Track
+    track: Track | None
     accepted: bool
-    reason: str = ""  # "", "jump", "swap" or "flip"
+    reason: str = ""
     detail: str = ""
 
 
@@ -122,41 +135,131 @@ def update(
     position_m: Sequence[float],
     q_xyzw: Sequence[float],
     others_m: Iterable[Sequence[float]] = (),
+    now_s: float = math.inf,
 ) -> Update:
     """The track after the pose (position_m, q_xyzw) measured at ``t_s`` [s].
 
-    ``others_m`` are the other vehicles' last positions (for telling a swap from a jump).
+    ``others_m`` are the other vehicles' last positions (for telling a swap from a jump);
+    ``now_s`` the caller's clock [s] (a pose stamped beyond it by ``future_s`` is refused).
     """
-    p, q = _vec3(position_m), _quat(q_xyzw)
+    pose, why = _pose(t_s, position_m, q_xyzw)
+    if pose is None or t_s > now_s + settings.future_s:
+        why = why or f"stamped {t_s - now_s:.3f} s ahead of the clock"
+        return Update(track, False, "bad", why) if track is None else _rejected(track, "bad", why)
+    t, p, q = pose
     if track is None:
-        return Update(Track(float(t_s), p, ZERO3, q), True)
+        return Update(Track(t, p, ZERO3, q), True)
     others_m = [_vec3(o) for o in others_m]
-    if t_s - track.t_s > settings.max_gap_s:  # a fresh start; after rejections, a reacquisition
+    cand = track.candidate
+    last_seen = track.t_s if cand is None else max(track.t_s, cand.t_s)
+    if t <= last_seen:  # a repeated or reordered frame: refused, not counted
+        return Update(track, False, "bad", f"stamp {t:.3f} s not after the last pose's")
+    if t - last_seen > settings.max_gap_s:  # a fresh start; after rejections, a reacquisition
         if _anothers(settings, p, track.position_m, others_m):
-            return _rejected(track, t_s, "swap", "another vehicle's body after a gap")
+            return _refused(settings, track, t, p, q, "swap", "another vehicle's body after a gap")
         again = track.reacquired + (not math.isnan(track.rejected_since_s))
-        return Update(Track(float(t_s), p, ZERO3, q, track.rejected, again), True)
-    dt = t_s - track.t_s
-    if dt <= 0.0:
-        return Update(track, False, "", "not newer than the last pose")
+        return Update(Track(t, p, ZERO3, q, track.rejected, again), True)
+    dt = t - track.t_s
     reason, detail = _gate(settings, track, dt, p, q, others_m)
+    nearer_cand = cand is not None and _score(settings, cand, t, p, q) < _score(
+        settings, track, t, p, q
+    )
+    if not reason and nearer_cand:
+        miss = math.dist(p, _predicted(track, dt))
+        turn = math.degrees(rotation_angle_rad(track.quaternion_xyzw, q))
+        reason = "jump" if miss > settings.slack_m else "flip"
+        detail = f"nearer the refused poses' track ({miss:.3f} m, {turn:.0f} deg off)"
     if reason:
-        since = track.rejected_since_s
-        anothers = reason == "swap" or _anothers(settings, p, track.position_m, others_m)
-        if not anothers and not math.isnan(since) and t_s - since >= settings.reacquire_s:
-            fresh = Track(float(t_s), p, ZERO3, q, track.rejected, track.reacquired + 1)
-            return Update(fresh, True, reason, f"{detail}; reacquired after {t_s - since:.2f} s")
-        return _rejected(track, t_s, reason, detail)
+        return _refused(settings, track, t, p, q, reason, detail)
+    gap = dt > settings.max_gap_s  # refused all along: the velocity starts afresh
     a = dt / (dt + settings.tau_s)
-    v = tuple(
+    v = ZERO3 if gap else _filtered(track, dt, p, a)
+    return Update(Track(t, p, v, q, track.rejected, track.reacquired), True)
+
+
+def _pose(t_s, position_m, q_xyzw) -> tuple[tuple[float, Vec3, Quat] | None, str]:
+    """(t, p, unit q), or None and why it is not a pose."""
+    try:
+        t, p, q = float(t_s), _vec3(position_m), _quat(q_xyzw)
+    except (TypeError, ValueError):
+        return None, "not a pose (wrong shape)"
+    if not all(math.isfinite(c) for c in (t, *p, *q)):
+        return None, "not a finite pose"
+    norm = math.sqrt(sum(c * c for c in q))
+    if not norm > 1e-6:
+        return None, "a zero quaternion"
+    return (t, p, tuple(c / norm for c in q)), ""
+
+
+def _filtered(track: Track, dt: float, p: Vec3, a: float) -> Vec3:
+    return tuple(
         v0 + a * ((pi - p0) / dt - v0)
         for pi, p0, v0 in zip(p, track.position_m, track.velocity_m_s, strict=True)
     )
-    return Update(Track(float(t_s), p, v, q, track.rejected, track.reacquired), True)
 
 
-def _rejected(track: Track, t_s: float, reason: str, detail: str) -> Update:
-    since = t_s if math.isnan(track.rejected_since_s) else track.rejected_since_s
+def _predicted(track: Track, dt: float) -> Vec3:
+    return tuple(p0 + v0 * dt for p0, v0 in zip(track.position_m, track.velocity_m_s, strict=True))
+
+
+def _score(settings, track: Track, t: float, p: Vec3, q: Quat) -> float:
+    """How far the pose is from the track's prediction, in units of the gate's slack."""
+    dt = t - track.t_s
+    miss = math.dist(p, _predicted(track, dt)) / max(settings.slack_m, 1e-6)
+    attitude = _turned(track.quaternion_xyzw, tuple(w * dt for w in track.rate_rad_s))
+    return miss + rotation_angle_rad(attitude, q) / max(settings.slack_rad, 1e-6)
+
+
+def _refused(settings, track: Track, t: float, p: Vec3, q: Quat, reason: str, detail: str):
+    """Refused: the candidate continues if this pose is a flyable move of it (its turn rate
+    measured, however fast), else starts here."""
+    cand = track.candidate
+    dt = t - cand.t_s if cand is not None else math.inf
+    if dt <= settings.max_gap_s and _gate(settings, cand, dt, p, q, ())[0] in ("", "flip"):
+        a = dt / (dt + settings.tau_s)
+        rate = tuple(c / dt for c in _rotation_vector(cand.quaternion_xyzw, q))
+        cand = Track(t, p, _filtered(cand, dt, p, a), q, rate_rad_s=rate)
+    else:
+        cand = Track(t, p, ZERO3, q)
+    return _rejected(replace(track, candidate=cand), reason, detail, t)
+
+
+def _qmul(a: Quat, b: Quat) -> Quat:
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    )
+
+
+def _rotation_vector(a: Quat, b: Quat) -> Vec3:
+    """The world-frame rotation vector [rad] that turns attitude ``a`` into ``b``."""
+    x, y, z, w = _qmul(b, (-a[0], -a[1], -a[2], a[3]))
+    if w < 0.0:
+        x, y, z, w = -x, -y, -z, -w
+    s = math.sqrt(x * x + y * y + z * z)
+    if s < 1e-12:
+        return ZERO3
+    angle = 2.0 * math.atan2(s, w)
+    return (x * angle / s, y * angle / s, z * angle / s)
+
+
+def _turned(q: Quat, rotation: Vec3) -> Quat:
+    """Attitude ``q`` turned by the world-frame rotation vector ``rotation`` [rad]."""
+    angle = math.sqrt(sum(c * c for c in rotation))
+    if angle < 1e-12:
+        return q
+    k = math.sin(angle / 2.0) / angle
+    return _qmul((rotation[0] * k, rotation[1] * k, rotation[2] * k, math.cos(angle / 2.0)), q)
+
+
+def _rejected(track: Track, reason: str, detail: str, t_s: float = math.nan) -> Update:
+    since = track.rejected_since_s
+    if math.isnan(since):
+        since = t_s if math.isfinite(t_s) else track.t_s
     return Update(replace(track, rejected=track.rejected + 1, rejected_since_s=since),
                   False, reason, detail)  # fmt: skip
 
@@ -175,9 +278,7 @@ def _anothers(settings, p: Vec3, own: Vec3, others_m) -> bool:
 
 def _gate(settings, track: Track, dt: float, p: Vec3, q: Quat, others_m) -> tuple[str, str]:
     step = math.dist(p, track.position_m)
-    predicted = tuple(
-        p0 + v0 * dt for p0, v0 in zip(track.position_m, track.velocity_m_s, strict=True)
-    )
+    predicted = _predicted(track, dt)
     miss = math.dist(p, predicted)
     moved = f"moved {step:.3f} m in {dt * 1e3:.1f} ms"
     if _anothers(settings, p, predicted, others_m):

@@ -5,7 +5,8 @@ simulator runs the same loops, so campaign results come from the loop that flies
 plain arrays: the own state as an :class:`Observation` (10-state [p m, v m/s, q xyzw] with the
 time it was measured), neighbours as 10-states, time on the flight clock [s].
 
-Failsafes: ``cut`` latches until the flight ends (a phase on the ground: ``zero``/``idle``);
+Failsafes: ``cut`` latches until the flight ends (a phase on the ground: ``zero``/``idle``),
+and a vehicle back on the floor uncommanded (its reference still in the air) is cut;
 ``descend`` latches against ``track`` (a fresh ok verdict does not resume tracking). With the
 own state older than ``own_stale_s`` the loop does not solve (an MPC predicting from an
 ever older state flies blind): it sends mode ``stale`` and the link process's guard takes
@@ -32,6 +33,15 @@ COLUMN_RADIUS_M = 0.25
 """A neighbour closer than this horizontally and lower is in the vehicle's downwash column."""
 COLUMN_WAIT_S = 20.0
 RESTING_M = 0.03
+AIRBORNE_M = 0.1
+FALL_M_S = 1.5
+"""Above the floor by AIRBORNE_M the vehicle has flown; on the floor (at rest) again within
+FALL_WINDOW_S of sinking faster than FALL_M_S more than 5 cm above it (no landing does: the
+guided sink is 0.25 m/s, the motor cut at 5 cm drops it at most 0.99 m/s), while tracking or
+holding a reference still AIRBORNE_M above the floor, it came down uncommanded (a tumble, a
+fall): the loop cuts it, latched, so the plan never lifts a crashed vehicle off again in
+that flight."""
+FALL_WINDOW_S = 1.0
 OWN_STALE_FACTOR = 0.5
 """The own state older than this x supervisor.mocap_stale_s: no solve, the link guard flies
 (the controller process's ``own_stale_s``, and the supervised simulator's)."""
@@ -92,6 +102,8 @@ class VehicleLoop:
         self.landing: LandingReference | None = None
         self.hold_at: np.ndarray | None = None
         self.resting_since_s = math.nan
+        self.flown = False  # above AIRBORNE_M since the flight began
+        self.fell_s = -math.inf  # last sinking faster than FALL_M_S in the air
         s = controller.settings
         self.offsets = s.step_s * np.arange(s.horizon_steps + 1)
         self.mass_g = controller.mass * controller.gravity
@@ -109,7 +121,7 @@ class VehicleLoop:
     ) -> Tick:
         mode = control_mode(phase, phase_fresh, action, self.failsafe)
         if mode in ("idle", "zero"):
-            self.latched, self.landing, self.hold_at = "", None, None
+            self.latched, self.landing, self.hold_at, self.flown = "", None, None, False
         elif self.latched == "cut" or (self.latched == "descend" and mode in ("track", "hold")):
             mode = self.latched
         if mode == "idle":
@@ -134,6 +146,9 @@ class VehicleLoop:
         else:
             self.hold_at = None
             ref = self.reference.sample(t_s - reference_start_t_s + self.offsets)
+        if mode in ("track", "hold") and self._came_down(t_s, x, ref[0]):
+            self.latched = "cut"
+            return Tick("cut", status="failsafe")
         self.state, out = self.controller.step(
             self.state, x, neighbours, t_s, ref, deadline_ms=deadline_ms, measured_t_s=own.t_s
         )
@@ -151,6 +166,15 @@ class VehicleLoop:
             mode, float(u[0]), (float(u[1]), float(u[2]), float(u[3])), status, out, ref[0],
             hover_thrust_n=hover,
         )  # fmt: skip
+
+    def _came_down(self, t_s: float, x: np.ndarray, ref_now: np.ndarray) -> bool:
+        """On the floor after a fall, with the reference still in the air."""
+        self.flown = self.flown or bool(x[2] > self.floor_z_m + AIRBORNE_M)
+        if x[5] < -FALL_M_S and x[2] > self.floor_z_m + 0.05:
+            self.fell_s = t_s
+        return (self.flown and t_s - self.fell_s <= FALL_WINDOW_S
+                and on_floor(x[:3], x[3:6], self.floor_z_m)
+                and bool(ref_now[2] > self.floor_z_m + AIRBORNE_M))  # fmt: skip
 
     def _landing(self, t_s: float, x: np.ndarray, neighbours) -> np.ndarray | None:
         """The landing reference over the horizon, or None once landed (then: cut). The

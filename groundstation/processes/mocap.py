@@ -7,8 +7,9 @@ vehicle's ``mocap_body``; the rotation is converted from libmotioncapture's scal
 ``[qx, qy, qz, qw]`` at the edge (drivers.mocap.base.pose_xyzw). The state estimate (filtered
 velocity, outlier gate) is groundstation.loop.estimator over the source's frame times. A
 vehicle whose body is missing (occluded) or whose pose the gate rejected (a jump, swap or
-flip no Crazyflie can fly) is published with ``valid = False`` and its last estimate; the
-first rejection of a run and every reacquisition are events. ``MocapHealth`` (frame rate,
+flip no Crazyflie can fly, or not a pose) is published with ``valid = False``, its last
+estimate and why (``refused``: the supervisor counts refused flips as tumble evidence); the
+first rejection of a run is an event. ``MocapHealth`` (frame rate,
 occluded fraction and rejected poses per vehicle, over the last second) goes out every
 HEALTH_PERIOD_S. States are logged with source ``mocap``. The source is closed on exit (a
 libmotioncapture source kills its connection process). A source that cannot connect ends the
@@ -47,7 +48,7 @@ def estimator_settings(cfg) -> est.EstimatorSettings:
         slack_m=g.slack_m,
         slack_rad=g.slack_rad,
         swap_radius_m=g.swap_radius_m,
-        reacquire_s=g.reacquire_s,
+        future_s=g.future_s,
     )
 
 
@@ -68,8 +69,9 @@ class StateEstimator:
         """Poses the gate rejected so far, per vehicle."""
         return tuple(t.rejected if t is not None else 0 for t in self.tracks.values())
 
-    def frame(self, rigid_bodies: dict, frame_time_s: float) -> list[tuple]:
-        """(vehicle, position, velocity, quaternion xyzw, valid) for every vehicle known."""
+    def frame(self, rigid_bodies: dict, frame_time_s: float, now_s: float = math.inf) -> list:
+        """(vehicle, position, velocity, quaternion xyzw, valid, refused) for every vehicle
+        with a track; ``now_s``: the flight clock (a pose stamped ahead of it is refused)."""
         last = {v: t.position_m for v, t in self.tracks.items() if t is not None}
         seen = {}
         for body, rb in rigid_bodies.items():
@@ -86,18 +88,17 @@ class StateEstimator:
                 continue
             p, q = seen[vehicle]
             others = [pos for v, pos in last.items() if v != vehicle]
-            up = est.update(self.settings, track, frame_time_s, p, q, others)
+            up = est.update(self.settings, track, frame_time_s, p, q, others, now_s)
             self.tracks[vehicle] = up.track
-            if up.reason and up.accepted:
-                self.events.append(("mocap_reacquired", vehicle, f"{up.reason}: {up.detail}"))
-            elif up.reason and (track is None or math.isnan(track.rejected_since_s)):
+            if up.reason and (track is None or math.isnan(track.rejected_since_s)):
                 self.events.append((f"mocap_{up.reason}", vehicle, up.detail))
-            out.append(_row(vehicle, up.track, up.accepted))
+            if up.track is not None:
+                out.append(_row(vehicle, up.track, up.accepted, "" if up.accepted else up.reason))
         return out
 
 
-def _row(vehicle: str, track: est.Track, valid: bool) -> tuple:
-    return (vehicle, track.position_m, track.velocity_m_s, track.quaternion_xyzw, valid)
+def _row(vehicle: str, track: est.Track, valid: bool, refused: str = "") -> tuple:
+    return (vehicle, track.position_m, track.velocity_m_s, track.quaternion_xyzw, valid, refused)
 
 
 def main(ctx: ProcessContext) -> None:
@@ -124,7 +125,7 @@ def main(ctx: ProcessContext) -> None:
             got = source.wait_for_next_frame(WAIT_S)
             now = max(ctx.clock.now(), 0.0)
             if got:
-                rows = estimator.frame(source.rigid_bodies, source.frame_time_s)
+                rows = estimator.frame(source.rigid_bodies, source.frame_time_s, now)
                 _publish(ctx, now, rows)
                 for kind, vehicle, detail in estimator.events:
                     ctx.event(kind, vehicle, detail)
@@ -148,7 +149,7 @@ def main(ctx: ProcessContext) -> None:
 
 
 def _publish(ctx: ProcessContext, now: float, rows) -> None:
-    for vehicle, p, v, q, valid in rows:
+    for vehicle, p, v, q, valid, refused in rows:
         ctx.pub.publish(
             VehicleState(
                 t_s=now,
@@ -160,6 +161,7 @@ def _publish(ctx: ProcessContext, now: float, rows) -> None:
                 quaternion_xyzw=q,
                 body_rates_rad_s=ZERO3,
                 valid=valid,
+                refused=refused,
             )
         )
         if valid:

@@ -56,6 +56,12 @@ class Timers:
     tilted_since_s: float = NAN
     upside_down_since_s: float = NAN
     outside_since_s: float = NAN
+    flipping_since_s: float = NAN
+    """Since when the mocap process has refused the vehicle's poses, the run started by a
+    refused flip (the attitude turned faster than the gyro's range; any refused pose
+    continues the run, an accepted one ends it)."""
+    refused_s: float = NAN
+    """Stamp of the newest refused pose of that run."""
 
 
 @dataclass(frozen=True)
@@ -119,10 +125,26 @@ def remember_state(
         new = Rejected(old.count + 1, now_s, ahead)
         return replace(memory, rejected={**memory.rejected, v: new})
     known = memory.states.get(v)
-    if not msg.valid or (known is not None and known.t_s >= msg.t_s):
+    if not msg.valid:
+        return _refused(memory, msg) if msg.refused else memory
+    if known is not None and known.t_s >= msg.t_s:
         return memory
     timers = _advance(memory.timers.get(v, Timers()), msg, settings)
     return replace(memory, states={**memory.states, v: msg}, timers={**memory.timers, v: timers})
+
+
+def _refused(memory: Memory, msg: VehicleState) -> Memory:
+    """A pose the outlier gate refused: a flip starts (any refusal continues) a flipping run."""
+    t = memory.timers.get(msg.vehicle, Timers())
+    if not (msg.t_s > t.refused_s or math.isnan(t.refused_s)):
+        return memory
+    since = t.flipping_since_s
+    if math.isnan(since) and msg.refused == "flip":
+        since = msg.t_s
+    if math.isnan(since):
+        return memory
+    t = replace(t, flipping_since_s=since, refused_s=msg.t_s)
+    return replace(memory, timers={**memory.timers, msg.vehicle: t})
 
 
 def _advance(t: Timers, msg: VehicleState, settings: SupervisorSettings) -> Timers:
@@ -133,7 +155,7 @@ def _advance(t: Timers, msg: VehicleState, settings: SupervisorSettings) -> Time
         _since(t.tilted_since_s, tilt > settings.tilt_max_deg, msg.t_s),
         _since(t.upside_down_since_s, tilt > UPSIDE_DOWN_DEG, msg.t_s),
         _since(t.outside_since_s, outside, msg.t_s),
-    )
+    )  # an accepted pose ends a flipping run
 
 
 def _since(since: float, holds: bool, t_s: float) -> float:

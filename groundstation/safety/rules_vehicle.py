@@ -83,13 +83,20 @@ def geofence(settings, vehicles, memory, t_s) -> list[Finding]:
 def tumble(settings, vehicles, memory, t_s) -> list[Finding]:
     """Tilted beyond ``tilt_max_deg`` for ``tumble_s``, or upside down for 0.1 s: cut alone
     (the firmware's tumble check, crazyflie-firmware src/modules/src/supervisor.c with the
-    limits of platform_defaults.h). A shorter tilt warns."""
+    limits of platform_defaults.h). A shorter tilt warns. Poses refused by the mocap gate
+    since a refused flip (turning faster than the gyro's 2000 deg/s, which no attitude
+    controller does) for 0.1 s are tumbling too: such a tumble is never an accepted tilt."""
     out = []
     for v in vehicles:
         state = memory.states.get(v)
         if state is None:
             continue
         timers = memory.timers[v]
+        flipping_s = timers.refused_s - timers.flipping_since_s
+        if flipping_s >= UPSIDE_DOWN_S:
+            reason = f"{v}: tumbling, poses refused as flips for {flipping_s:.2f} s"
+            out.append(Finding("tumble", "cut", reason, (v,)))
+            continue
         tilt = tilt_deg(state.quaternion_xyzw)
         tilted_s = state.t_s - timers.tilted_since_s
         upside_s = state.t_s - timers.upside_down_since_s

@@ -77,30 +77,97 @@ def test_a_swap_onto_another_vehicle_and_a_flip_are_named():
     assert all(u.accepted for u in turn)
 
 
-def test_a_persistent_jump_is_rejected_until_reacquire_s_then_restarts_the_track():
-    away = (6.0, 0.0, 1.0)  # the last accepted pose was the wrong one: no flyable move
-    n_bad = math.ceil(S.reacquire_s / DT) + 2
-    poses = [((0.0, 0.0, 1.0), UP)] * 5 + [(away, UP)] * n_bad
-    ups = fly(S, poses)
-    first_ok = next(i for i, u in enumerate(ups[5:]) if u.accepted)
-    assert first_ok * DT == pytest.approx(S.reacquire_s, abs=1.5 * DT)
-    assert all(u.reason == "jump" for u in ups[5 : 5 + first_ok])
-    restart = ups[5 + first_ok].track
-    assert restart.position_m == away and restart.velocity_m_s == (0.0, 0.0, 0.0)
-    assert restart.reacquired == 1 and restart.rejected == first_ok
-    assert math.isnan(restart.rejected_since_s)
+def test_a_persistent_jump_is_never_taken_while_it_lasts_and_the_true_pose_is_taken_back():
+    """0.5 m up for 1 s: flyable by the envelope's growth after 0.16 s (0.5 x 40 m/s^2 x t^2),
+    but the refused poses form a track of their own that every new pose fits better, so the
+    vehicle stays unseen; the first true pose after it is nearer the estimate and taken."""
+    home, up = (0.0, 0.0, 1.0), (0.0, 0.0, 1.5)
+    n_bad = round(1.0 / DT)
+    ups = fly(S, [(home, UP)] * 5 + [(up, UP)] * n_bad + [(home, UP)] * 3)
+    bad = ups[5 : 5 + n_bad]
+    assert not any(u.accepted for u in bad) and {u.reason for u in bad} == {"jump"}
+    assert bad[-1].track.position_m == home and bad[-1].track.rejected == n_bad
+    assert 0.5 * S.max_accel_m_s2 * (n_bad * DT) ** 2 > 10 * 0.5  # the envelope alone: taken
+    back = ups[5 + n_bad]
+    assert back.accepted and back.track.position_m == home and back.track.reacquired == 0
+    assert back.track.candidate is None and math.isnan(back.track.rejected_since_s)
+    assert all(u.accepted for u in ups[5 + n_bad :])
+
+
+def test_a_wrong_estimate_is_not_replaced_while_poses_come_but_after_a_gap():
+    """6 m away: no flyable move; refused as long as the poses keep coming (the ground cannot
+    tell a wrong estimate from an offset body), a fresh track after a gap of max_gap_s."""
+    away = (6.0, 0.0, 1.0)
+    n_bad = 3 * round(S.max_gap_s / DT)
+    ups = fly(S, [((0.0, 0.0, 1.0), UP)] * 5 + [(away, UP)] * n_bad)
+    assert not any(u.accepted for u in ups[5:])
+    after = est.update(S, ups[-1].track, (4 + n_bad) * DT + S.max_gap_s + 0.01, away, UP)
+    assert after.accepted and after.track.position_m == away
+    assert after.track.velocity_m_s == (0.0, 0.0, 0.0) and after.track.reacquired == 1
+
+
+def test_a_50ms_glitch_is_refused_counted_and_the_track_goes_on():
+    home = (0.0, 0.0, 1.0)
+    ups = fly(S, [(home, UP)] * 5 + [((0.0, 0.0, 1.5), UP)] * 6 + [(home, UP)] * 5)
+    assert [u.accepted for u in ups[5:11]] == [False] * 6
+    assert all(u.accepted for u in ups[11:]) and ups[-1].track.rejected == 6
+    assert max(abs(c) for c in ups[-1].track.velocity_m_s) < 0.05
+
+
+def test_a_small_glitch_ends_too():
+    """5 cm for 3 frames: still refused (over the one-frame envelope) and taken back."""
+    home = (0.0, 0.0, 1.0)
+    ups = fly(S, [(home, UP)] * 5 + [((0.0, 0.0, 1.05), UP)] * 3 + [(home, UP)] * 3)
+    assert [u.accepted for u in ups[5:]] == [False] * 3 + [True] * 3
+
+
+def test_a_tumble_faster_than_the_gyro_is_refused_as_flips_for_as_long_as_it_turns():
+    """60 rad/s about x for 0.3 s: refused as flips all along (the flip envelope lets any
+    attitude through after 0.09 s; the refused poses' track fits every pose better)."""
+    rolled = [((0.0, 0.0, 1.0), (math.sin(30.0 * k * DT), 0.0, 0.0, math.cos(30.0 * k * DT)))
+              for k in range(1, round(0.3 / DT))]  # fmt: skip
+    ups = fly(S, [((0.0, 0.0, 1.0), UP)] * 5 + rolled)
+    assert not any(u.accepted for u in ups[5:])
+    assert ups[5].reason == "flip" and {u.reason for u in ups[5:]} <= {"flip", "jump"}
+    assert ups[-1].track.quaternion_xyzw == UP
+
+
+def test_bad_input_is_refused_and_never_breaks_the_track():
+    track = fly(S, [((0.0, 0.0, 1.0), UP)] * 5)[-1].track
+    t = 5 * DT
+    for p, q in [((math.nan, 0.0, 1.0), UP), ((0.0, math.inf, 1.0), UP),
+                 ((0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 0.0)), ((0.0, 0.0, 1.0), (math.nan,) * 4)]:
+        u = est.update(S, track, t, p, q)
+        assert not u.accepted and u.reason == "bad", (p, q)
+        assert u.track.position_m == track.position_m and u.track.rejected == track.rejected + 1
+    assert not est.update(S, None, 0.0, (0.0, 0.0, 1.0), (0.0,) * 4).accepted
+    nan_t = est.update(S, track, math.nan, (0.0, 0.0, 1.0), UP)
+    assert not nan_t.accepted and nan_t.reason == "bad"
+    # from the future: refused; the true poses after it are still taken
+    ahead = est.update(S, track, t + 5.0, (0.0, 0.0, 1.0), UP, now_s=t)
+    assert not ahead.accepted and ahead.reason == "bad" and "ahead" in ahead.detail
+    assert est.update(S, ahead.track, t + DT, (0.0, 0.0, 1.0), UP, now_s=t + DT).accepted
+    # not after the last pose (repeated or reordered): refused, not counted
+    for stamp in (4 * DT, track.t_s):
+        old = est.update(S, track, stamp, (0.0, 0.0, 1.0), UP)
+        assert not old.accepted and old.track is track
+    # a non-unit quaternion is normalised
+    u = est.update(S, track, t, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 2.0))
+    assert u.accepted and u.track.quaternion_xyzw == UP
 
 
 def test_a_persistent_swap_is_never_reacquired():
     """A pose on another vehicle's last position stays refused however long it lasts (a
-    track restarted on it would fly the vehicle on the other's state); the first pose off
-    the other vehicle is taken again."""
+    track restarted on it would fly the vehicle on the other's state), and after a gap too;
+    the first pose off the other vehicle is taken again."""
     below = (0.0, 0.0, 0.8)
-    n_bad = 3 * math.ceil(S.reacquire_s / DT)
+    n_bad = 3 * round(S.max_gap_s / DT)
     poses = [((0.0, 0.0, 1.0), UP)] * 5 + [(below, UP)] * n_bad
     ups = fly(S, poses, others=[below])
     assert not any(u.accepted for u in ups[5:]) and all(u.reason == "swap" for u in ups[5:])
-    back = est.update(S, ups[-1].track, (5 + n_bad) * DT, (0.0, 0.0, 1.0), UP)
+    gap = est.update(S, ups[-1].track, (5 + n_bad) * DT + S.max_gap_s, below, UP, [below])
+    assert not gap.accepted and gap.reason == "swap"
+    back = est.update(S, gap.track, (6 + n_bad) * DT + S.max_gap_s, (0.0, 0.0, 1.0), UP)
     assert back.accepted and back.track.position_m == (0.0, 0.0, 1.0)
 
 
@@ -109,7 +176,7 @@ def test_a_swapped_body_moving_off_the_others_last_position_stays_refused():
     swapped pose leaves the swap radius, but stays nearer the other's last position than
     this vehicle's own, so it is never reacquired."""
     mine, theirs = (0.0, 0.0, 1.0), (0.0, 0.0, 0.7)
-    n_bad = 3 * math.ceil(S.reacquire_s / DT)
+    n_bad = 3 * round(S.max_gap_s / DT)
     sinking = [((0.0, 0.0, 0.7 - 0.3 * DT * k), UP) for k in range(n_bad)]
     ups = fly(S, [(mine, UP)] * 5 + sinking, others=[theirs])
     assert not any(u.accepted for u in ups[5:]) and all(u.reason == "swap" for u in ups[5:])

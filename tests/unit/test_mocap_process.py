@@ -53,7 +53,7 @@ def test_the_estimator_takes_the_gate_from_the_config():
     cfg = load_config("config/tight_istack.toml")
     s = mocap.estimator_settings(cfg)
     assert s.cutoff_hz == cfg.plant.mocap.velocity_cutoff_hz
-    assert s.max_speed_m_s == cfg.mocap.gate.max_speed_m_s and s.reacquire_s == 0.5
+    assert s.max_speed_m_s == cfg.mocap.gate.max_speed_m_s and s.future_s == 0.05
 
 
 def test_the_health_window_measures_rate_and_occlusion():

@@ -68,7 +68,7 @@ def test_network_connection_options_load(tmp_path):
     path.write_text(text)
     mocap = load_config(path).mocap
     assert (mocap.port, mocap.interface_ip, mocap.connect_timeout_s) == (1510, "10.0.0.5", 2.0)
-    assert mocap.gate.max_speed_m_s == 5.0 and mocap.gate.reacquire_s == 0.5
+    assert mocap.gate.max_speed_m_s == 5.0 and mocap.gate.future_s == 0.05
 
 
 @pytest.mark.parametrize("name", ["tight_istack", "two_stack", "single"])
