@@ -168,10 +168,7 @@ def test_a_pose_glitch_is_gated_and_counted_and_only_its_vehicle_acted_on(tmp_pa
     supervisor (no geofence finding, no staleness: shorter than mocap_stale_s). Its own
     state 50 ms old (OWN_STALE_FACTOR x mocap_stale_s), cf1's loop stops solving and its
     link guard takes it over, latched: it leaves the stack and lands guided while cf3 flies
-    the whole flight.
-
-    A jump held for longer is flyable by the gate's growing envelope after about 0.15 s
-    (0.5 x 40 m/s^2 x t^2 + 0.03 m > 0.5 m): docs/safety.md, the fault table."""
+    the whole flight."""
     flight = fly(tmp_path, Fault("pose_jump", T_FAULT_S, 0.05, "cf1", 0.5))
     assert_safe(flight)
     assert "cf1: 6 mocap poses rejected" in flight.details("verdict_warn", "supervisor")
@@ -183,6 +180,42 @@ def test_a_pose_glitch_is_gated_and_counted_and_only_its_vehicle_acted_on(tmp_pa
     landed_s = next(e.t_s for e in guarded if e.detail.startswith("landed"))
     t3, x3 = flight.tracks["cf3"]
     assert x3[t3 <= landed_s, 2][-1] > 0.5  # cf3 still flying when cf1 is down
+
+
+def test_a_pose_jump_held_for_1s_is_never_flown_on(tmp_path):
+    """0.5 m up for 1 s: flyable by the gate's growing envelope after 0.16 s (0.5 x 40 m/s^2
+    x t^2), which once flew cf1 on a pose 0.5 m too high (climbs of 0.72 m). Now every jumped
+    pose is refused (they fit the refused poses' own track better than the estimate): cf1 is
+    unseen, the staleness rule lands the team, cf1's link guard holds it blind above cf3 and
+    lands it guided once its true pose is back; nobody is cut in the air."""
+    flight = fly(tmp_path, Fault("pose_jump", T_FAULT_S, 1.0, "cf1", 0.5))
+    assert_safe(flight)
+    log = read_flight_log(tmp_path)
+    t, _ = log.states("cf1", "mocap")
+    during = (t >= T_FAULT_S) & (t < T_FAULT_S + 1.0)
+    assert not during.any(), t[during]  # not one jumped pose accepted
+    assert (t >= T_FAULT_S + 1.0).any()  # the true pose taken back
+    assert "cf1: no valid mocap" in flight.details("verdict_land", "supervisor")
+    assert "formation_hold -> abort" in flight.phases()
+    assert "landed: motors off" in flight.details("link_failsafe", "link-radio_a")
+
+
+@pytest.mark.parametrize("vehicle, radio", [("cf1", "radio_a"), ("cf3", "radio_b")])
+def test_a_tumble_faster_than_the_gyro_cuts_that_vehicle_alone_for_good(tmp_path, vehicle, radio):
+    """0.01 N m for 0.15 s: the vehicle turns faster than the flip gate's 35 rad/s, so its
+    poses are refused as flips (never an accepted tilt the tumble rule would see); refused
+    flips for 0.1 s are a tumble: the supervisor cuts it alone within 0.4 s of the fault and
+    it never lifts off again (it fell 4 m/s; cf1 falls past cf3). The other lands guided."""
+    flight = fly(tmp_path, Fault("tumble", T_FAULT_S, 0.15, vehicle, 0.01))
+    assert_safe(flight, hard={vehicle})
+    cuts = flight.kinds("vehicle_cut", "supervisor")
+    assert {e.vehicle for e in cuts} == {vehicle}, cuts
+    assert "tumbling" in cuts[0].detail and cuts[0].t_s - T_FAULT_S < 0.4, cuts[0]
+    assert flight.cut_in_air() == {vehicle}
+    t, x = flight.tracks[vehicle]
+    down = next(e.t_s for e in flight.kinds("below_floor", "plant") if e.vehicle == vehicle)
+    assert x[t > down + 0.05, 2].max() < flight.floors[vehicle] + 0.03  # no lift-off again
+    assert flight.phases()[-1] == "disarm -> done"
 
 
 def test_a_swapped_pair_of_bodies_is_never_flown_on(tmp_path):

@@ -412,3 +412,28 @@ def test_blind_a_vehicle_above_another_is_not_cut_onto_it_before_the_hold_ends()
     left = obs(z=0.8, x=0.5, t_s=1.7).x  # the one below has moved out of the column
     assert g2.decide("cf1", 1.6, None, (0.9, above), [left], "trajectory", "ok").mode == "blind"
     assert g2.decide("cf1", 1.8, None, (0.9, above), [left], "trajectory", "ok").mode == "cut"
+
+
+def test_a_vehicle_that_fell_to_the_floor_is_cut_and_never_lifts_off_again(loop):
+    """Tracking a reference in the air, the vehicle falls (4 m/s) and rests on the floor:
+    it came down uncommanded, so the loop cuts it, latched for the rest of the flight."""
+    lp, _, _ = loop
+    assert lp.tick(10.0, obs(z=1.0), [], "trajectory", 5.0, True, "ok").mode == "track"
+    assert lp.tick(10.1, obs(z=0.4, vz=-4.0, t_s=10.1), [], "trajectory", 5.0, True,
+                   "ok").mode == "track"  # fmt: skip
+    down = lp.tick(10.3, obs(z=0.0, t_s=10.3), [], "trajectory", 5.0, True, "ok")
+    assert down.mode == "cut" and down.thrust_n == 0.0 and down.status == "failsafe"
+    again = lp.tick(11.0, obs(z=0.0, t_s=11.0), [], "trajectory", 5.0, True, "ok")
+    assert again.mode == "cut" and again.thrust_n == 0.0
+
+
+def test_a_slow_landing_on_a_reference_in_the_air_is_not_a_fall(loop):
+    """A guided landing (another's doing, e.g. the link guard's) sinks at 0.25 m/s and drops
+    under 1 m/s from 5 cm: the loop, back on a fresh state, does not take it for a fall; nor
+    does a take-off from the floor."""
+    lp, _, _ = loop
+    assert lp.tick(10.0, obs(z=0.0), [], "takeoff", 9.0, True, "ok").mode == "track"
+    lp.tick(10.5, obs(z=0.5, t_s=10.5), [], "trajectory", 5.0, True, "ok")
+    lp.tick(11.0, obs(z=0.2, vz=-0.25, t_s=11.0), [], "trajectory", 5.0, True, "ok")
+    lp.tick(11.5, obs(z=0.03, vz=-0.99, t_s=11.5), [], "trajectory", 5.0, True, "ok")
+    assert lp.tick(11.6, obs(z=0.0, t_s=11.6), [], "trajectory", 5.0, True, "ok").mode == "track"

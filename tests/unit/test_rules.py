@@ -312,3 +312,37 @@ def test_tilt_angle():
     assert rules.tilt_deg((0.0, 0.0, 0.0, 1.0)) == 0.0
     assert rules.tilt_deg((1.0, 0.0, 0.0, 0.0)) == pytest.approx(180.0)
     assert rules.worst("warn", "land") == "land" and rules.worst("stop", "ok") == "stop"
+
+
+def refused_for(seconds, reasons, t0=10.0):
+    """cf1's poses refused by the mocap gate (``reasons`` in turn) every 10 ms for
+    ``seconds``; the others seen; everything else fresh (staleness aside)."""
+    mem, t, k = healthy(t0), t0, 0
+    while t <= t0 + seconds + 1e-9:
+        st = state("cf1", STACK["cf1"], t, valid=False)
+        mem = remember(mem, dataclasses.replace(st, refused=reasons[k % len(reasons)]))
+        for v in ("cf2", "cf3"):
+            mem = remember(mem, state(v, STACK[v], t))
+        t, k = t + 0.01, k + 1
+    return mem, t
+
+
+def test_poses_refused_as_flips_for_a_tenth_of_a_second_cut_the_vehicle_alone():
+    """A tumble faster than the gyro's range is never an accepted tilt: the gate refuses it
+    as flips (then as jumps, once the vehicle falls); refused since a flip for 0.1 s: cut."""
+    short, t = refused_for(0.05, ["flip"])
+    assert judge(short, t).action_for("cf1") != "cut"
+    mem, t = refused_for(0.12, ["flip", "jump"])
+    j = judge(mem, t)
+    assert j.action_for("cf1") == "cut" and j.cut.keys() == {"cf1"}
+    assert "cf1: tumbling, poses refused as flips" in j.reasons[0]
+
+
+def test_refused_jumps_and_swaps_alone_are_not_a_tumble_and_an_accepted_pose_ends_a_run():
+    mem, t = refused_for(0.5, ["jump", "swap"])
+    assert "tumbling" not in " ".join(judge(mem, t).reasons)
+    mem, t = refused_for(0.05, ["flip"])
+    mem = remember(mem, state("cf1", STACK["cf1"], t))  # taken again: the run is over
+    after = remember(mem, dataclasses.replace(state("cf1", STACK["cf1"], t + 0.1, valid=False),
+                                              refused="jump"))  # fmt: skip
+    assert "tumbling" not in " ".join(judge(after, t + 0.1).reasons)
