@@ -6,7 +6,7 @@ plain arrays: the own state as an :class:`Observation` (10-state [p m, v m/s, q 
 time it was measured), neighbours as 10-states, time on the flight clock [s].
 
 Failsafes: ``cut`` latches until the flight ends (a phase on the ground: ``zero``/``idle``),
-and a vehicle back on the floor uncommanded (its reference still in the air) is cut;
+and a vehicle back on the floor after a crash (its reference still in the air) is cut;
 ``descend`` latches against ``track`` (a fresh ok verdict does not resume tracking). With the
 own state older than ``own_stale_s`` the loop does not solve (an MPC predicting from an
 ever older state flies blind): it sends mode ``stale`` and the link process's guard takes
@@ -36,12 +36,14 @@ RESTING_M = 0.03
 AIRBORNE_M = 0.1
 FALL_M_S = 1.5
 """Above the floor by AIRBORNE_M the vehicle has flown; on the floor (at rest) again within
-FALL_WINDOW_S of sinking faster than FALL_M_S more than 5 cm above it (no landing does: the
-guided sink is 0.25 m/s, the motor cut at 5 cm drops it at most 0.99 m/s), while tracking or
-holding a reference still AIRBORNE_M above the floor, it came down uncommanded (a tumble, a
-fall): the loop cuts it, latched, so the plan never lifts a crashed vehicle off again in
-that flight."""
+FALL_WINDOW_S of a crash, sinking faster than FALL_M_S more than 5 cm above it (no landing
+does: the guided sink is 0.25 m/s, the motor cut at 5 cm drops it at most 0.99 m/s) with a
+tilt beyond CRASH_TILT_DEG seen (attitude control lost: a force the thrust cannot hold pushes
+a level vehicle down, and it flies back once the force is gone), while tracking or holding a
+reference still AIRBORNE_M above the floor: it crashed, and the loop cuts it, latched, so
+the plan never lifts it off again in that flight."""
 FALL_WINDOW_S = 1.0
+CRASH_TILT_DEG = 60.0
 OWN_STALE_FACTOR = 0.5
 """The own state older than this x supervisor.mocap_stale_s: no solve, the link guard flies
 (the controller process's ``own_stale_s``, and the supervised simulator's)."""
@@ -104,6 +106,7 @@ class VehicleLoop:
         self.resting_since_s = math.nan
         self.flown = False  # above AIRBORNE_M since the flight began
         self.fell_s = -math.inf  # last sinking faster than FALL_M_S in the air
+        self.tilted_s = -math.inf  # last tilted beyond CRASH_TILT_DEG
         s = controller.settings
         self.offsets = s.step_s * np.arange(s.horizon_steps + 1)
         self.mass_g = controller.mass * controller.gravity
@@ -168,11 +171,14 @@ class VehicleLoop:
         )  # fmt: skip
 
     def _came_down(self, t_s: float, x: np.ndarray, ref_now: np.ndarray) -> bool:
-        """On the floor after a fall, with the reference still in the air."""
+        """On the floor after a crash (a fall and a tilt), the reference still in the air."""
         self.flown = self.flown or bool(x[2] > self.floor_z_m + AIRBORNE_M)
         if x[5] < -FALL_M_S and x[2] > self.floor_z_m + 0.05:
             self.fell_s = t_s
-        return (self.flown and t_s - self.fell_s <= FALL_WINDOW_S
+        if 1.0 - 2.0 * (x[6] * x[6] + x[7] * x[7]) < math.cos(math.radians(CRASH_TILT_DEG)):
+            self.tilted_s = t_s
+        recent = min(self.fell_s, self.tilted_s)
+        return (self.flown and t_s - recent <= FALL_WINDOW_S
                 and on_floor(x[:3], x[3:6], self.floor_z_m)
                 and bool(ref_now[2] > self.floor_z_m + AIRBORNE_M))  # fmt: skip
 

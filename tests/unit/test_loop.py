@@ -415,16 +415,27 @@ def test_blind_a_vehicle_above_another_is_not_cut_onto_it_before_the_hold_ends()
 
 
 def test_a_vehicle_that_fell_to_the_floor_is_cut_and_never_lifts_off_again(loop):
-    """Tracking a reference in the air, the vehicle falls (4 m/s) and rests on the floor:
-    it came down uncommanded, so the loop cuts it, latched for the rest of the flight."""
+    """Tracking a reference in the air, the vehicle tumbles (tilted 90 deg), falls (4 m/s)
+    and rests on the floor: it crashed, so the loop cuts it, latched for the rest of the
+    flight. Pushed down level, it would fly back (tests/integration/test_l1_saturation.py)."""
     lp, _, _ = loop
     assert lp.tick(10.0, obs(z=1.0), [], "trajectory", 5.0, True, "ok").mode == "track"
+    rolled = obs(z=0.7, t_s=10.05)
+    rolled.x[6:10] = (math.sin(math.pi / 4), 0.0, 0.0, math.cos(math.pi / 4))
+    assert lp.tick(10.05, rolled, [], "trajectory", 5.0, True, "ok").mode == "track"
     assert lp.tick(10.1, obs(z=0.4, vz=-4.0, t_s=10.1), [], "trajectory", 5.0, True,
                    "ok").mode == "track"  # fmt: skip
     down = lp.tick(10.3, obs(z=0.0, t_s=10.3), [], "trajectory", 5.0, True, "ok")
     assert down.mode == "cut" and down.thrust_n == 0.0 and down.status == "failsafe"
     again = lp.tick(11.0, obs(z=0.0, t_s=11.0), [], "trajectory", 5.0, True, "ok")
     assert again.mode == "cut" and again.thrust_n == 0.0
+
+
+def test_a_level_vehicle_pushed_onto_the_floor_is_not_a_crash(loop):
+    lp, _, _ = loop
+    lp.tick(10.0, obs(z=1.0), [], "trajectory", 5.0, True, "ok")
+    lp.tick(10.1, obs(z=0.4, vz=-4.0, t_s=10.1), [], "trajectory", 5.0, True, "ok")
+    assert lp.tick(10.3, obs(z=0.0, t_s=10.3), [], "trajectory", 5.0, True, "ok").mode == "track"
 
 
 def test_a_slow_landing_on_a_reference_in_the_air_is_not_a_fall(loop):
