@@ -4,8 +4,8 @@ every vehicle above it, checked against its controller's thrust bound at config 
 A vehicle in a stack carries its weight plus the DW model's force of every vehicle above it
 within the interaction range (KNODE-DW paper section II-A, eq. 1 of the paper: the pair forces
 summed), all hovering level in their start slots, with the constant set its controller uses
-(``controllers.<vehicle>.downwash_set``). It must also keep ``formation.thrust_margin_m_s2``
-of upward acceleration in reserve:
+(``controllers.<vehicle>.downwash_set`` or ``downwash_file``). It must also keep
+``formation.thrust_margin_m_s2`` of upward acceleration in reserve:
 
     m (g + margin) - F_dw,z  <=  thrust_max_n
 
@@ -109,7 +109,7 @@ def check_hover(cfg: FlightConfig, file: Path, tables: set[str], gravity: float)
         return
     slots = np.array([cfg.start_position(v) for v in names])
     masses = [cfg.vehicles[v].mass_kg for v in names]
-    dw = [params.downwash(cfg.controllers[v].downwash_set) for v in names]
+    dw = [cfg.controllers[v].downwash_params() for v in names]
     bound = np.array([cfg.controllers[v].thrust_max_n for v in names])
     margin = cfg.formation.thrust_margin_m_s2
     need = hover_thrust_n(slots, masses, dw, gravity, margin)

@@ -23,6 +23,7 @@ from groundstation.config.tables import (
 )
 from groundstation.control.settings import ControllerSettings
 from models import params
+from models.downwash_table import load_table
 from models.plant.settings import PlantSettings
 from models.schema import ConfigError, build, check_schema_version, merged, read_toml
 
@@ -97,12 +98,29 @@ def _controllers(
             raise ConfigError(file, f"controllers.{name}", "must be a table")
     default = tables.get("default", {})
     build(ControllerSettings, default, file, "controllers.default")
-    return {
-        name: build(
+    out = {}
+    for name in vehicles:
+        table = name if "downwash_file" in tables.get(name, {}) else "default"
+        settings = build(
             ControllerSettings, merged(default, tables.get(name, {})), file, f"controllers.{name}"
         )
-        for name in vehicles
-    }
+        out[name] = _with_downwash_table(settings, file, f"controllers.{table}.downwash_file")
+    return out
+
+
+def _with_downwash_table(settings: ControllerSettings, file: Path, key: str):
+    """``settings`` with its downwash_file made absolute (from the config's directory), the
+    table read and checked once here: a fault is one ConfigError naming the key."""
+    if settings.downwash_file is None:
+        return settings
+    path = (file.parent / settings.downwash_file).resolve()
+    try:
+        load_table(path)
+    except ConfigError as exc:
+        raise ConfigError(file, key, f"{exc.file}: {exc.key or '<file>'}: {exc.reason}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(file, key, f"{path}: cannot read ({exc.__class__.__name__})") from None
+    return dataclasses.replace(settings, downwash_file=path)
 
 
 def _resolved(table: Any, base: Path) -> Any:

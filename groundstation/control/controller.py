@@ -85,7 +85,7 @@ class VehicleController:
             mass_kg,
             gravity,
             settings.downwash_model,
-            model_params.downwash(settings.downwash_set),
+            settings.downwash_params(),
             residual if settings.downwash_model == "knode_dw" else None,
         )
         self.builder = OcpBuilder(settings, model)

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Literal
 
+from models.downwash_table import controller_downwash
+from models.params import DownwashParams
 from models.schema import bounded
 
 Variant = Literal["mpc", "dw_mpc", "knode_dw_mpc", "l1_mpc", "l1_dw_mpc", "l1_knode_dw_mpc"]
@@ -104,6 +107,12 @@ class ControllerSettings:
     ``qp_inexact_ticks`` ticks in a row (then, and in ``converge``, hpipm solves the bounded
     QP exactly: it breaks active-set cycles the clamp updates can fall into).
 
+    ``downwash_set`` names the DW constants of models/params/downwash.toml the model uses;
+    ``downwash_file`` (a path relative to the config file) points to an identified table
+    (models.downwash_table, written by tools.identify_downwash) whose C_D, S (and B d, z0,
+    when it has them) replace the set's. :meth:`downwash_params` is what the OCP, the hover
+    check and KNODE-DW's DW term use.
+
     ``separation`` is the formation's (FlightConfig.controller_for sets it from
     ``[formation.mpc_separation]``).
     """
@@ -121,6 +130,7 @@ class ControllerSettings:
     rate_max_rad_s: tuple[float, ...] = bounded((6.0, 6.0, 3.0), gt=0.0, length=3)
     max_neighbours: int = bounded(2, ge=0, le=8)
     downwash_set: Literal["controller", "hardware", "truth"] = "controller"
+    downwash_file: Path | None = None
     knode_model: str = ""
     predict_delay: bool = True
     actuation_delay_s: float = bounded(0.004, ge=0.0, le=0.2)
@@ -129,6 +139,10 @@ class ControllerSettings:
     weights: MpcWeights = field(default_factory=MpcWeights)
     l1: L1Settings = field(default_factory=L1Settings)
     separation: SeparationSettings = field(default_factory=SeparationSettings)
+
+    def downwash_params(self) -> DownwashParams:
+        """The DW constants of this controller (the set, or the identified table)."""
+        return controller_downwash(self.downwash_set, self.downwash_file)
 
     @property
     def uses_l1(self) -> bool:
