@@ -18,15 +18,17 @@ import json
 import sys
 from pathlib import Path
 
+from groundstation.control.settings import NOMINAL_MOTOR_LAG_S
 from models import params
 from models.downwash_table import DownwashTable, FitProvenance, JetOverride, table_text
 from models.params import DragSet
 from tools.identify.fit import PARAMETERS, FitResult, fit_downwash, start_values
 from tools.identify.samples import SampleError, vertical_samples
+from tools.knode.dataset import DEFAULT_COMMAND_LATENCY_S, ActuatorModel
 
 ALIASES = {"c_d": "drag_coefficient", "s": "spread", "b_d": "b_d", "z0": "z0", "bias": "bias_m_s2"}
 LABELS = {"drag_coefficient": "C_D", "spread": "S", "b_d": "B d", "z0": "z0", "bias_m_s2": "bias"}
-DEFAULT_DT = 0.04  # [s]: 2.5x the differentiation noise of DEFAULT_DT_S with mocap states
+DEFAULT_DT = 0.04  # [s]: mocap velocities differenced over 0.02 s double the residual rms
 DEFAULT_WINDOW_S = 0.5  # [s]: ten correlation times of the plant's jet turbulence (0.05 s)
 
 
@@ -52,6 +54,18 @@ def _parser() -> argparse.ArgumentParser:
                    help="constant set to start from (and of the fixed constants)")  # fmt: skip
     p.add_argument("--compare", choices=("controller", "truth", "hardware"),
                    help="say whether this set's constants lie inside the intervals")  # fmt: skip
+    p.add_argument(
+        "--latency-s",
+        type=float,
+        default=DEFAULT_COMMAND_LATENCY_S,
+        help="logged command to motors [s] (default: the ground's nominal)",
+    )
+    p.add_argument(
+        "--motor-lag-s",
+        type=float,
+        default=NOMINAL_MOTOR_LAG_S,
+        help="motor time constant [s] (default: the ground's nominal)",
+    )
     p.add_argument("--json", action="store_true", help="end with one JSON line")
     return p
 
@@ -106,7 +120,8 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     base = params.downwash(args.start)
     try:
-        samples, counts = vertical_samples(args.logs, dt=args.dt, source=args.source)
+        actuator = ActuatorModel(args.latency_s, args.motor_lag_s)
+        samples, counts = vertical_samples(args.logs, args.dt, args.source, actuator=actuator)
         result = fit_downwash(
             samples, base, args.free, window=max(1, round(args.window_s / args.dt))
         )

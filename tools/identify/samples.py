@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from models import params
-from models.flightlog import FlightLogError, read_flight_log
+from models.flightlog import META_FILE, FlightLogError, read_flight_log
 from tools.identify.fit import VerticalSamples
 from tools.knode.dataset import MIN_ALTITUDE_M, ActuatorModel, flight_samples
 
@@ -51,6 +51,8 @@ def vertical_samples(
         d = Path(d)
         if not d.is_dir():
             raise SampleError(f"{d}: not a directory")
+        if not (d / META_FILE).is_file() and not any(d.glob("*.csv")):
+            raise SampleError(f"{d}: not a flight log (no {META_FILE}, no stream files)")
         try:
             log = read_flight_log(d)
         except FlightLogError as exc:
