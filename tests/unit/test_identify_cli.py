@@ -19,8 +19,9 @@ from tools.knode.synthetic import synthesise_flight
 def synthetic_flights(tmp_path_factory):
     root = tmp_path_factory.mktemp("flights")
     return [
-        synthesise_flight(root / f"{scenario}_{sep}", scenario, sep, duration_s=4.0, seed=k,
-                          noise_m_s=0.002)  # fmt: skip
+        synthesise_flight(
+            root / f"{scenario}_{sep}", scenario, sep, duration_s=4.0, seed=k, noise_m_s=0.002
+        )  # fmt: skip
         for k, (scenario, sep) in enumerate([("static_top", 0.3), ("stacked", 0.3)])
     ]
 
