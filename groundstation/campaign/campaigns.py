@@ -24,6 +24,7 @@ from typing import Any, Literal
 
 from groundstation.campaign.scenarios import OVERRIDABLE, Scenario, load_scenario
 from groundstation.control.settings import VARIANTS
+from models.downwash_table import load_table
 from models.plant.profiles import knode_model_path, load_profile
 from models.schema import (
     ConfigError,
@@ -51,6 +52,7 @@ class Study:
     title: str = bounded("", doc="heading in the report")
     paper: PaperStudy = bounded("", doc="the paper's study this reproduces (report)")
     time_history: str = bounded("", doc="variant whose first trial is plotted over time")
+    downwash_file: str = bounded("", doc="DW table the varied roles' controllers use")
 
 
 @dataclass(frozen=True)
@@ -108,6 +110,8 @@ class TrialSpec:
     error: str = ""
     code: str = ""  # code_fingerprint() of the source that flies it
     knode_model: str = ""  # KNODE-DW residual of every knode variant ("": the config's)
+    downwash_file: str = ""  # the study's DW table ("": the scenario's constants)
+    downwash_roles: tuple[str, ...] = ()  # the roles that fly it
 
     @property
     def case(self) -> tuple[str, str, str]:
@@ -116,12 +120,15 @@ class TrialSpec:
     @property
     def spec_hash(self) -> str:
         """Changes when anything that decides the flight changes: the scenario and base files,
-        the controllers, the seed, the campaign's overrides and the flight code."""
+        the tables and residuals their controllers read, the controllers, the seed, the
+        campaign's overrides and residual, and the flight code."""
         files = [self.scenario_path] if self.scenario_path else []
         if self.scenario_path and self.scenario_path.is_file():
             base = read_toml(self.scenario_path).get("base")
             if isinstance(base, str):
                 files.append((self.scenario_path.parent / base).resolve())
+        files += [f for toml in list(files) for f in _controller_files(toml)]
+        files += [Path(f) for f in (self.knode_model, self.downwash_file) if f]
         digest = hashlib.sha256()
         for f in files:
             digest.update(f.read_bytes() if f.is_file() else b"missing")
@@ -129,6 +136,7 @@ class TrialSpec:
             repr(
                 (self.controllers, self.seed, self.overrides, self.error, self.code)
                 + ((self.knode_model,) if self.knode_model else ())
+                + ((self.downwash_file, self.downwash_roles) if self.downwash_file else ())
             ).encode()
         )
         return digest.hexdigest()[:16]
@@ -163,6 +171,7 @@ def load_campaign(path: str | Path) -> Campaign:
     if not raw.studies:
         raise ConfigError(path, "studies", "lists no study")
     seen: set[str] = set()
+    studies = list(raw.studies)
     for i, study in enumerate(raw.studies):
         key = f"studies[{i}]"
         if not NAME.fullmatch(study.name):
@@ -175,6 +184,9 @@ def load_campaign(path: str | Path) -> Campaign:
                 raise ConfigError(path, f"{key}.{what}", "is empty")
         if study.vary in study.fixed:
             raise ConfigError(path, f"{key}.fixed.{study.vary}", "is the role that varies")
+        if study.downwash_file:
+            studies[i] = replace(study, downwash_file=_table(path, f"{key}.downwash_file",
+                                                             study.downwash_file))  # fmt: skip
     plant = raw.plant
     if raw.plant_profile:
         try:
@@ -192,7 +204,7 @@ def load_campaign(path: str | Path) -> Campaign:
         raw.name,
         path,
         raw.description,
-        raw.studies,
+        tuple(studies),
         raw.trials,
         raw.first_seed,
         (path.parent / raw.scenario_dir).resolve(),
@@ -201,6 +213,22 @@ def load_campaign(path: str | Path) -> Campaign:
         raw.plant_profile,
         str(knode_model_path(raw.plant_profile, raw.knode_seed)) if raw.plant_profile else "",
     )
+
+
+def _table(campaign: Path, key: str, value: str) -> str:
+    """A study's ``downwash_file`` (from the campaign's directory), read and checked now."""
+    table = (campaign.parent / value).resolve()
+    try:
+        load_table(table)
+    except ConfigError as exc:
+        raise ConfigError(
+            campaign, key, f"{exc.file}: {exc.key or '<file>'}: {exc.reason}"
+        ) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(
+            campaign, key, f"{table}: cannot read ({exc.__class__.__name__})"
+        ) from None
+    return str(table)
 
 
 def scenario_path(campaign: Campaign, name: str) -> Path:
@@ -246,9 +274,18 @@ def expand(campaign: Campaign) -> list[TrialSpec]:
                             error=error,
                             code=code,
                             knode_model=campaign.knode_model,
+                            downwash_file=study.downwash_file,
+                            downwash_roles=_varied(study, loaded) if study.downwash_file else (),
                         )
                     )
     return specs
+
+
+def _varied(study: Study, scenario: Scenario | str) -> tuple[str, ...]:
+    """The roles a study varies (every role of the scenario for ``vary = "all"``)."""
+    if study.vary != "all":
+        return (study.vary,)
+    return () if isinstance(scenario, str) else tuple(scenario.roles)
 
 
 def _short(name: str) -> str:
@@ -289,6 +326,24 @@ def _assign(
     return tuple(chosen.items()), ""
 
 
+def _controller_files(toml: Path) -> list[Path]:
+    """The tables a flight file's controllers read (``downwash_file``, ``knode_model``),
+    resolved from its directory: a refitted table or a retrained residual changes the
+    flight without changing the file. A file that does not parse names nothing here (its
+    trials carry the error)."""
+    try:
+        tables = read_toml(toml).get("controllers", {}) if toml.is_file() else {}
+    except ConfigError:
+        return []
+    out = []
+    for table in tables.values() if isinstance(tables, dict) else ():
+        for key in ("downwash_file", "knode_model"):
+            value = table.get(key) if isinstance(table, dict) else None
+            if isinstance(value, str) and value:
+                out.append((toml.parent / value).resolve())
+    return out
+
+
 def flight_config(spec: TrialSpec):
     """The FlightConfig a trial flies: its scenario with the campaign's tables and the case's
     controllers (raises ConfigError or KeyError when the files changed since expansion)."""
@@ -301,4 +356,7 @@ def flight_config(spec: TrialSpec):
         controllers[vehicle] = replace(controllers[vehicle], variant=variant)
         if spec.knode_model:  # the residual trained on this campaign's plant
             controllers[vehicle] = replace(controllers[vehicle], knode_model=spec.knode_model)
+        if role in spec.downwash_roles:  # the study's identified DW constants
+            table = Path(spec.downwash_file)
+            controllers[vehicle] = replace(controllers[vehicle], downwash_file=table)
     return scenario, replace(config, controllers=controllers)

@@ -263,6 +263,53 @@ def test_spec_hash_follows_seed_and_files(tmp_path):
     assert expand(c)[0].spec_hash != h[0]
 
 
+def _dw_table(c_d: float) -> str:
+    from models.downwash_table import DownwashTable, FitProvenance, table_text
+    from models.params import DragSet
+
+    prov = FitProvenance(samples=10, interval95={"c_d": (c_d - 0.1, c_d + 0.1)})
+    return table_text(DownwashTable(DragSet(c_d, 0.08), None, prov))
+
+
+def test_a_studys_downwash_table_reaches_the_varied_role_and_its_hash(tmp_path):
+    """``downwash_file`` of a study: the varied role's controller flies the table's constants
+    (the fixed roles keep theirs), and a refitted table changes the hash, else the campaign
+    would reuse a record flown with the old one."""
+    from groundstation.campaign.campaigns import flight_config
+
+    dw = write(tmp_path, _dw_table(0.9), "dw.toml")
+    write(tmp_path, scenario_text(), "mine.toml")
+    text = CAMPAIGN.format(dir=tmp_path).replace('"istack_z2_0.4", "no_such_scenario"', '"mine"')
+    text = text.replace('vary = "centre"', 'vary = "centre"\ndownwash_file = "dw.toml"', 1)
+    assert 'downwash_file = "dw.toml"' in text
+    c = load_campaign(write(tmp_path, text, "c.toml"))
+    first = expand(c)
+    assert not first[0].error, first[0].error
+    scenario, config = flight_config(first[0])
+    centre, top = scenario.roles["centre"], scenario.roles["top"]
+    assert config.controllers[centre].downwash_params().drag.drag_coefficient == 0.9
+    assert config.controllers[top].downwash_file is None
+    before = first[0].spec_hash  # computed from the files when asked
+    assert [s.spec_hash for s in expand(c)] == [s.spec_hash for s in first]
+    dw.write_text(_dw_table(1.1))
+    assert expand(c)[0].spec_hash != before
+
+
+def test_a_studys_bad_downwash_table_names_the_campaign_and_key(tmp_path):
+    write(tmp_path, "[drag]\ndrag_coefficient = -1.0\n", "dw.toml")
+    text = CAMPAIGN.format(dir=SCENARIOS).replace(
+        'vary = "centre"', 'vary = "centre"\ndownwash_file = "dw.toml"', 1
+    )
+    path = write(tmp_path, text, "c.toml")
+    with pytest.raises(ConfigError) as err:
+        load_campaign(path)
+    assert err.value.key == "studies[0].downwash_file" and "dw.toml" in err.value.reason
+    (tmp_path / "dw.toml").unlink()
+    with pytest.raises(ConfigError) as err:
+        load_campaign(path)
+    assert err.value.key == "studies[0].downwash_file" and "not found" in err.value.reason
+
+
 def test_roles_follow_the_slot_heights_not_the_names(tmp_path):
     text = (
         scenario_text()
