@@ -23,8 +23,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 from groundstation.campaign.scenarios import OVERRIDABLE, Scenario, load_scenario
+from groundstation.config.load import checked_table
 from groundstation.control.settings import VARIANTS
-from models.downwash_table import load_table
 from models.plant.profiles import knode_model_path, load_profile
 from models.schema import (
     ConfigError,
@@ -185,8 +185,8 @@ def load_campaign(path: str | Path) -> Campaign:
         if study.vary in study.fixed:
             raise ConfigError(path, f"{key}.fixed.{study.vary}", "is the role that varies")
         if study.downwash_file:
-            studies[i] = replace(study, downwash_file=_table(path, f"{key}.downwash_file",
-                                                             study.downwash_file))  # fmt: skip
+            table = checked_table(path, f"{key}.downwash_file", study.downwash_file)
+            studies[i] = replace(study, downwash_file=str(table))
     plant = raw.plant
     if raw.plant_profile:
         try:
@@ -213,22 +213,6 @@ def load_campaign(path: str | Path) -> Campaign:
         raw.plant_profile,
         str(knode_model_path(raw.plant_profile, raw.knode_seed)) if raw.plant_profile else "",
     )
-
-
-def _table(campaign: Path, key: str, value: str) -> str:
-    """A study's ``downwash_file`` (from the campaign's directory), read and checked now."""
-    table = (campaign.parent / value).resolve()
-    try:
-        load_table(table)
-    except ConfigError as exc:
-        raise ConfigError(
-            campaign, key, f"{exc.file}: {exc.key or '<file>'}: {exc.reason}"
-        ) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(
-            campaign, key, f"{table}: cannot read ({exc.__class__.__name__})"
-        ) from None
-    return str(table)
 
 
 def scenario_path(campaign: Campaign, name: str) -> Path:

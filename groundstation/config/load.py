@@ -113,14 +113,21 @@ def _with_downwash_table(settings: ControllerSettings, file: Path, key: str):
     table read and checked once here: a fault is one ConfigError naming the key."""
     if settings.downwash_file is None:
         return settings
-    path = (file.parent / settings.downwash_file).resolve()
+    path = checked_table(file, key, settings.downwash_file)
+    return dataclasses.replace(settings, downwash_file=path)
+
+
+def checked_table(file: Path, key: str, value: str | Path) -> Path:
+    """A DW table named at ``key`` of ``file`` (relative to its directory), read and checked:
+    any fault is one ConfigError naming ``file`` and ``key``, then the table's own."""
+    path = (file.parent / value).resolve()
     try:
         load_table(path)
     except ConfigError as exc:
         raise ConfigError(file, key, f"{exc.file}: {exc.key or '<file>'}: {exc.reason}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(file, key, f"{path}: cannot read ({exc.__class__.__name__})") from None
-    return dataclasses.replace(settings, downwash_file=path)
+    return path
 
 
 def _resolved(table: Any, base: Path) -> Any:
