@@ -194,6 +194,13 @@ def test_results_report_sets_our_numbers_beside_the_papers(tmp_path):
     report.write_text(mine)
     write_results(result, report)
     assert "The lead's reading.\n" in report.read_text()
+    other = tmp_path / "docs" / "results_other.md"  # a sibling report (another plant)
+    (tmp_path / "docs" / "figures" / "campaign_centre.png").write_bytes(b"the paper's")
+    write_results(result, other)
+    assert "![centre](figures/results_other_centre.png)" in other.read_text()
+    assert (tmp_path / "docs" / "figures" / "results_other_centre.png").is_file()
+    assert (tmp_path / "docs" / "figures" / "campaign_centre.png").read_bytes() == b"the paper's"
+    assert "results_other.md` on" in other.read_text()  # the header names this report
 
 
 def fnd_placeholder(text):
