@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers.radio.cflib_link import WATCHDOG_PERIOD_S
 from drivers.radio.setpoint import Setpoint, encode_setpoint
+from drivers.radio.vehicle_sender import WATCHDOG_PERIOD_S
 from groundstation import compose, metrics
 from groundstation.control.reference import ReferenceTable
 from groundstation.flight_meta import flight_meta_of

@@ -51,12 +51,11 @@ from drivers.radio.cflib_setup import (
 )
 from drivers.radio.mailbox import Mailbox
 from drivers.radio.setpoint import Setpoint
-from drivers.radio.vehicle_sender import VehicleSender
+from drivers.radio.vehicle_sender import WATCHDOG_PERIOD_S, VehicleSender
 
 log = logging.getLogger(__name__)
 
 DEFAULT_TOC_CACHE = Path.home() / ".cache" / "groundstation" / "cflib-toc"
-WATCHDOG_PERIOD_S = 0.2
 SENDER_JOIN_S = 2.5
 _init_lock = threading.Lock()
 

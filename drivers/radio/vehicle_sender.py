@@ -25,6 +25,20 @@ from drivers.radio.mailbox import Mailbox
 
 log = logging.getLogger(__name__)
 
+WATCHDOG_PERIOD_S = 0.2
+"""Emergency-stop watchdog notifications: one every this many seconds per armed vehicle."""
+CFLIB_PING_HZ = 10.0
+"""cflib's own uplink packets per connected vehicle: its latency ping (cflib
+crazyflie/link_statistics.py, ``Latency._ping_thread``, every 0.1 s)."""
+
+
+def uplink_packets_s(command_rate_hz: float, extpose_rate_hz: float, watchdog: bool) -> float:
+    """Packets per second one flying vehicle sends up its link: setpoints, external poses,
+    watchdog notifications and cflib's ping (a radio's capacity must carry them all)."""
+    return (command_rate_hz + extpose_rate_hz + CFLIB_PING_HZ
+            + (1.0 / WATCHDOG_PERIOD_S if watchdog else 0.0))  # fmt: skip
+
+
 ESTOP_REPEATS = 3
 """Emergency stops sent per request (each is acknowledged by the radio; repeats are cheap)."""
 

@@ -12,6 +12,7 @@ import math
 import re
 from pathlib import Path
 
+from drivers.radio.vehicle_sender import uplink_packets_s
 from groundstation.config.flight import FlightConfig
 from groundstation.config.hover import check_hover
 from groundstation.config.tables import NETWORK_MOCAP, Vec
@@ -74,13 +75,17 @@ def _radios(cfg: FlightConfig, file: Path) -> None:
                 where = "twice" if owner[vehicle] == name else f"also on radios.{owner[vehicle]}"
                 raise ConfigError(file, f"{key}.vehicles", f"lists {vehicle!r} {where}")
             owner[vehicle] = name
-        load = radio.command_rate_hz * len(radio.vehicles)
+        each = uplink_packets_s(radio.command_rate_hz, radio.extpose_rate_hz,
+                                radio.emergency_stop_watchdog)  # fmt: skip
+        load = each * len(radio.vehicles)
         if load > radio.capacity_packets_s:
             raise ConfigError(
                 file,
                 f"{key}.command_rate_hz",
-                f"{len(radio.vehicles)} vehicles x {radio.command_rate_hz:g} Hz = {load:g} "
-                f"packets/s exceeds capacity_packets_s = {radio.capacity_packets_s:g}",
+                f"{len(radio.vehicles)} vehicles x {each:g} packets/s ({radio.command_rate_hz:g} "
+                f"Hz setpoints, {radio.extpose_rate_hz:g} Hz poses, the watchdog and cflib's "
+                f"ping) = {load:g} packets/s exceeds capacity_packets_s = "
+                f"{radio.capacity_packets_s:g}",
             )
         if radio.takeover == "high_level_land" and radio.extpose_rate_hz <= 0.0:
             raise ConfigError(

@@ -240,3 +240,28 @@ def test_binary_file_is_a_config_error(tmp_path):
     path.write_bytes(b"\xff\xfe\x00schema_version = 1")
     with pytest.raises(ConfigError):
         load_config(path)
+
+
+@pytest.mark.parametrize(
+    "poses_hz, watchdog, fits", [(20.0, "true", False), (5.0, "true", True), (20.0, "false", True)]
+)
+def test_a_radios_capacity_carries_every_uplink_packet_not_only_the_setpoints(
+    tmp_path, poses_hz, watchdog, fits
+):
+    """400 Hz setpoints fit in 432 packets/s; with the poses (extpose_rate_hz), the watchdog's
+    5 and cflib's 10 pings a second the link is over its capacity: the setpoints would lose."""
+    text = (CONFIG / "tight_istack.toml").read_text()
+    table = "[radios.radio_a]\n"
+    assert table in text
+    extra = (f"extpose_rate_hz = {poses_hz}\nemergency_stop_watchdog = {watchdog}\n"
+             "capacity_packets_s = 432.0\n")  # fmt: skip
+    text = text.replace(table, table + extra, 1).replace("capacity_packets_s = 880.0\n", "", 1)
+    path = tmp_path / "flight.toml"
+    path.write_text(text)
+    if fits:
+        assert load_config(path).radios["radio_a"].capacity_packets_s == 432.0
+        return
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    assert err.value.key == "radios.radio_a.command_rate_hz"
+    assert "1 vehicles x 435 packets/s" in err.value.reason and "20 Hz poses" in err.value.reason
