@@ -26,6 +26,7 @@ import fcntl
 import math
 import time
 from pathlib import Path
+from typing import get_args
 
 import zmq
 import zmq.utils.monitor
@@ -38,7 +39,9 @@ from groundstation.bus.subscriber import wait_readable
 from groundstation.bus.zmq_bus import private_endpoint
 from groundstation.loop.link_guard import GRAVITY_M_S2, GuardSettings, LinkGuard, Sent
 from groundstation.messages import (
+    Command,
     CommandBatch,
+    CommandStatus,
     LinkStats,
     TimingStats,
 )
@@ -47,6 +50,9 @@ from groundstation.processes.team_view import TeamView
 
 STATS_PERIOD_S = 0.1
 TIMING_PERIOD_S = 0.1
+"""How often the link publishes, per vehicle, its setpoints' timing and the command it sent
+(the one the vehicle got, the guard's included: the viewer's thrust plot) [s]."""
+COMMAND_STATUS = frozenset(get_args(CommandStatus))
 STATES_PERIOD_S = 0.02
 """How often the team's states are read while every controller is sending [s]; every loop
 while the guard may have to fly a vehicle itself."""
@@ -273,6 +279,13 @@ class Sender:
                 mocap_to_command_ms=max((handed - state_t) * 1e3, 0.0)
                 if math.isfinite(state_t) else math.nan,
                 status=sent.status,
+            ))  # fmt: skip
+            self.ctx.pub.publish(Command(
+                t_s=handed, seq=self.ctx.pub.seq(), vehicle=vehicle,
+                thrust_n=max(sent.thrust_n, 0.0), body_rates_rad_s=sent.rates,
+                status=sent.status if from_batch and sent.status in COMMAND_STATUS
+                else "failsafe",
+                state_t_s=state_t if math.isfinite(state_t) else handed,
             ))  # fmt: skip
 
     def last_stop(self, vehicles) -> None:

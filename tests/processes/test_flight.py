@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 
 from groundstation.bus.zmq_bus import Bus
+from groundstation.viz import paths
+from groundstation.viz.readback import read_recording
 from models.flightlog import read_flight_log
 from tests.processes.helpers import (
     closest_approach,
@@ -60,6 +62,10 @@ def test_dry_run_flies_lands_and_drops_malformed_frames(fly):
         assert s.ticks > 0 and not math.isnan(s.latency_p50_ms)
     assert all(code in (0, -15) for code in report.exit_codes.values()), report.exit_codes
     assert report.recording is not None and report.recording.stat().st_size > 10_000
+    rec = read_recording(report.recording)
+    for v in report.vehicles:  # the thrust each vehicle got, from its link process
+        t, thrust = rec.scalars(paths.THRUST.path(v))
+        assert t.size > 50 and float(thrust.max()) > 0.2, (v, t.size)
 
     assert injected == [len(GARBAGE) * 20]
     log = read_flight_log(report.run_dir)
