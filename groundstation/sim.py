@@ -41,7 +41,13 @@ from groundstation.loop.link_guard import GRAVITY_M_S2, GuardSettings, LinkGuard
 from groundstation.loop.radio_loop import PhaseView, RadioLoop
 from groundstation.loop.ticker import Ticker
 from groundstation.loop.vehicle_loop import OWN_STALE_FACTOR, Observation, VehicleLoop
-from groundstation.sim_faults import FaultyController, TumbleTorque, command_lost, seen_frame
+from groundstation.sim_faults import (
+    FaultyController,
+    TumbleTorque,
+    command_lost,
+    seen_frame,
+    stalled,
+)
 from groundstation.sim_safety import SimSupervisor
 from models.flightlog import FlightLogWriter
 from models.plant.firmware_wire import PORT_SUPERVISOR, CrtpPacket
@@ -284,24 +290,28 @@ def _control(radio: _Radio, team, t: float, config, writer, sup=None, faults=(),
             return "ok"
 
     commands = radio.loop.tick(t, observations, phase, action_for)
+    stops = {c.vehicle for c in commands if faults and stalled(faults, c.vehicle, t)}
     compute_s = 0.0
     for c in commands:
         v, tick = team[c.vehicle], c.tick
-        out = tick.output
+        stopped = c.vehicle in stops
+        out = None if stopped else tick.output
         if out is not None:
             compute_s += out.solve_ms * 1e-3
             v.solve_ms.append(out.solve_ms)
             v.statuses.append(out.status)
-        if tick.send:
+        send = tick.send and not stopped
+        if send:
             radio.guard.command_arrived(c.vehicle, t, tick.hover_thrust_n, tick.thrust_n,
                                         tick.mode)  # fmt: skip
-        proposal = Sent(tick.thrust_n, tick.rates, tick.status, tick.mode) if tick.send else None
+        proposal = Sent(tick.thrust_n, tick.rates, tick.status, tick.mode) if send else None
         own = (v.observed.t_s, v.observed.x) if v.observed is not None else None
         others = [o.x for n, o in observations.items() if n != c.vehicle]
         sent = radio.guard.decide(c.vehicle, t, proposal, own, others, phase.name,
                                   action_for(c.vehicle))  # fmt: skip
         if sup:
             _guard_events(radio, c.vehicle, t, sup)
+        if sup and not stopped:
             late = radio.ticker.late
             sup.controller(c.vehicle, t, tick.status if out is None else out.status,
                            out.solve_ms if out else 0.0, late, radio.period_s * 1e3)  # fmt: skip
@@ -326,7 +336,7 @@ def _control(radio: _Radio, team, t: float, config, writer, sup=None, faults=(),
     if writer:
         for c in commands:
             out = c.tick.output
-            if out is not None:
+            if out is not None and c.vehicle not in stops:
                 age_ms = 1e3 * (t - c.state_t_s)
                 writer.append_timing(t, c.vehicle, out.solve_ms, radio.period_s * 1e3,
                                      ticker.late, age_ms, out.status)  # fmt: skip

@@ -9,7 +9,9 @@ need no processes, injected at the edges the real faults hit.
 - ``nan``: ``vehicle``'s controller steps on a non-finite state (a NaN estimate);
 - ``overrun``: ``vehicle``'s solver overruns its deadline (every step late, reported at
   ``amount`` x the command period);
-- ``tumble``: a torque of ``amount`` N m about world x on ``vehicle``'s body.
+- ``tumble``: a torque of ``amount`` N m about world x on ``vehicle``'s body;
+- ``stall``: ``vehicle``'s controller sends nothing (a stopped controller process: no command
+  reaches its link guard, no timing reaches the supervisor).
 
 Each fault is active on the flight clock in [``start_s``, ``start_s + duration_s``); mocap
 faults apply by the frame's measurement time. Pure apart from the random draws of
@@ -27,7 +29,7 @@ import numpy as np
 from models.plant.sensors import MocapFrame
 
 KINDS = ("mocap_dropout", "occlusion", "pose_jump", "swap", "packet_loss", "nan", "overrun",
-         "tumble")  # fmt: skip
+         "tumble", "stall")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -91,6 +93,11 @@ def command_lost(faults: Sequence[Fault], vehicle: str, t_s: float, rng) -> bool
         f.vehicle == vehicle and rng.random() < f.amount
         for f in _active(faults, "packet_loss", t_s)
     )
+
+
+def stalled(faults: Sequence[Fault], vehicle: str, t_s: float) -> bool:
+    """Whether ``vehicle``'s controller is stopped at ``t_s`` (a ``stall`` fault)."""
+    return any(f.vehicle == vehicle for f in _active(faults, "stall", t_s))
 
 
 class FaultyController:

@@ -49,6 +49,8 @@ SIM_FAULTS: dict[str, tuple[str, tuple[SimFault, ...]]] = dict(
              SimFault("swap", T, 1.0, "cf1", other="cf3")),
         _row("sim_tumble_top", "cf1 tumbled (0.01 N m for 0.15 s)",
              SimFault("tumble", T, 0.15, "cf1", 0.01)),
+        _row("sim_stall_bottom_1s", "cf3's controller stopped 1 s (sends nothing)",
+             SimFault("stall", T, 1.0, "cf3")),
         _row("sim_tumble_bottom", "cf3 tumbled (0.01 N m for 0.15 s)",
              SimFault("tumble", T, 0.15, "cf3", 0.01)),
     )

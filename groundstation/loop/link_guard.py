@@ -10,12 +10,16 @@ The link process owns what must survive a controller crash. Per vehicle, every l
   when the controller is gone (:meth:`LinkGuard.controller_lost`: the link
   process sees the controller's socket disconnect, at once) or has been silent for
   ``takeover_s`` in the air (a stall):
-  a guided descent (:func:`guided_command`): thrust from the vehicle's last commanded hover
-  thrust (which includes the downwash and L1 compensation it was flying with), shaped by the
-  motion-capture state with an integral on the height error (so a hover thrust that was
-  wrong is corrected instead of held: one 1.8 x the weight lifted a vehicle to 3.7 m in a
-  dry-run), never above ``free_hover_max`` of the weight with nobody above it (no downwash
-  to carry), and free to go down to 0.6 of the weight when the height asks for less; at its
+  a guided descent (:func:`guided_command`): a PD on height around a holding thrust that
+  starts at the vehicle's last commanded hover thrust (which includes the downwash and L1
+  compensation it was flying with) and follows what the vehicle really needs, estimated by
+  a vertical-velocity observer (:func:`observe_hold`) from the motion-capture state: a hover
+  thrust that was wrong is corrected instead of held (one 1.8 x the weight lifted a vehicle
+  to 3.7 m in a dry-run), and so is the downwash the vehicle leaves behind when it moves
+  out of the stack (held, it lifted a bottom vehicle 0.22-0.29 m). The holding thrust stays
+  within ``hover_band`` of the weight, never above ``free_hover_max`` of it with nobody
+  above (no downwash to carry), and the command is free to go down to 0.6 of the weight
+  when the height asks for less; at its
   height it first moves sideways by its ``leave_xy`` (out of
   the stack, tilting at most ``max_tilt_rad``), then holds until the column below it is
   clear, then sinks at ``sink_m_s`` to the floor, then cuts. Latched until the vehicle is
@@ -81,8 +85,8 @@ class GuardSettings:
     state_stale_s: float = 0.05  # a state older than this is no guide [s]
     kp_z: float = 6.0  # [1/s^2]
     kv_z: float = 4.0  # [1/s]
-    ki_z: float = 4.0  # integral of the height error [1/s^3]: (s + 2)(s^2 + 2 s + 2) with kp, kv
-    trim_max_m_s2: float = 6.0  # bound of that integral's acceleration [m/s^2]
+    observer_rad_s: float = 16.0  # bandwidth of the holding-thrust observer (double pole) [rad/s]
+    thrust_lag_s: float = 0.06  # the observer's thrust lag: motors (~0.05 s) and links [s]
     hover_band: tuple[float, float] = (0.8, 2.0)  # accepted hover thrust / weight
     free_hover_max: float = 1.2  # hover thrust / weight with nobody above (no downwash)
     above_radius_m: float = 0.3  # a vehicle above closer than this horizontally blows on it
@@ -124,7 +128,10 @@ class VehicleGuard:
     stale_only: bool = False  # the takeover began on a stale command, the controller alive
     resumes: int = 0  # stale takeovers handed back this flight
     z_ref_m: float = math.nan
-    trim_m_s2: float = 0.0  # the height integral's acceleration [m/s^2]
+    hold_n: float = math.nan  # the observer's holding thrust [N]
+    vz_hat_m_s: float = math.nan  # the observer's vertical velocity [m/s, world]
+    thrust_sent_n: float = math.nan  # the guided thrust sent last tick [N]
+    thrust_felt_n: float = math.nan  # the thrust the vehicle makes, behind its lag [N]
     blind_since_s: float = math.nan
     ref_t_s: float = math.nan
     xy_ref: tuple[float, float] | None = None  # where the sideways move goes [m]
@@ -162,25 +169,51 @@ def guided_command(
     x: np.ndarray,
     z_ref_m: float,
     vz_ref_m_s: float,
-    hover_n: float,
+    hold_n: float,
+    mass_kg: float,
+    bounds_n: tuple[float, float],
     s: GuardSettings,
     xy_ref=None,
-    trim_m_s2: float = 0.0,
-    weight_n: float = math.inf,
 ) -> tuple[float, tuple[float, float, float]]:
     """Thrust [N] and body rates holding ``z_ref_m`` (and sinking at ``vz_ref_m_s``) from the
-    10-state ``x`` [p, v, q xyzw] around the hover thrust ``hover_n``, plus ``trim_m_s2`` of
-    the height integral; level attitude, or tilted towards ``xy_ref`` [m] when given. The
-    thrust stays within ``thrust_band`` of the hover thrust, its floor taken of the weight
-    ``weight_n`` [N] when that is less (a hover thrust believed too high still descends)."""
-    qx, qy, qz, qw = x[6:10]
-    cos_tilt = max(1.0 - 2.0 * (qx * qx + qy * qy), 0.5)  # body z . world z
-    a_z = s.kp_z * (z_ref_m - x[2]) + s.kv_z * (vz_ref_m_s - x[5]) + trim_m_s2
-    lo, hi = s.thrust_band
-    demand = hover_n * (1.0 + a_z / GRAVITY_M_S2) / cos_tilt
-    thrust = min(max(demand, lo * min(hover_n, weight_n)), hi * hover_n)
+    10-state ``x`` [p, v, q xyzw]: ``hold_n`` [N], the thrust that holds the vehicle level,
+    plus ``mass_kg`` times the PD's acceleration, over the tilt, within ``bounds_n``; level
+    attitude, or tilted towards ``xy_ref`` [m] when given."""
+    a_z = s.kp_z * (z_ref_m - x[2]) + s.kv_z * (vz_ref_m_s - x[5])
+    demand = (hold_n + mass_kg * a_z) / cos_tilt(x)
+    thrust = min(max(demand, bounds_n[0]), bounds_n[1])
     roll, pitch = tilt_towards(x, xy_ref, s) if xy_ref is not None else (0.0, 0.0)
     return thrust, level_rates(x[6:10], s.k_level, s.max_rate_rad_s, roll, pitch)
+
+
+def cos_tilt(x: np.ndarray) -> float:
+    """Body z . world z of the 10-state ``x``, at least 0.5 (60 degrees)."""
+    qx, qy = x[6], x[7]
+    return max(1.0 - 2.0 * (qx * qx + qy * qy), 0.5)
+
+
+def observe_hold(
+    hold_n: float,
+    vz_hat_m_s: float,
+    x: np.ndarray,
+    thrust_n: float,
+    mass_kg: float,
+    dt_s: float,
+    bandwidth_rad_s: float,
+) -> tuple[float, float]:
+    """One step of the holding-thrust observer: the vertical point mass
+    m dv_z/dt = T cos(tilt) - H, with H [N] the thrust that holds the vehicle (its weight
+    minus any downwash or other vertical force on it) unknown and constant, observed from
+    the measured v_z of ``x`` under the thrust ``thrust_n`` [N] sent over the last ``dt_s``
+    [s]. A Luenberger observer with both poles at -``bandwidth_rad_s``; returns the new
+    (H [N], v_z estimate [m/s])."""
+    w = bandwidth_rad_s
+    innovation = float(x[5]) - vz_hat_m_s
+    vz_hat = vz_hat_m_s + dt_s * (
+        (thrust_n * cos_tilt(x) - hold_n) / mass_kg + 2.0 * w * innovation
+    )
+    hold = hold_n - dt_s * w * w * mass_kg * innovation
+    return hold, vz_hat
 
 
 def nobody_above(x: np.ndarray, others: list[np.ndarray], radius_m: float) -> bool:
@@ -321,8 +354,10 @@ class LinkGuard:
     def _release(g: VehicleGuard) -> None:
         """Forget a takeover (the flight ended, or a stale one was handed back)."""
         g.latched, g.takeover_t0_s, g.blind_since_s = "", math.nan, math.nan
-        g.xy_ref, g.left, g.trim_m_s2, g.stale_only = None, False, 0.0, False
+        g.xy_ref, g.left, g.stale_only = None, False, False
         g.z_ref_m, g.ref_t_s = math.nan, math.nan
+        g.hold_n, g.vz_hat_m_s, g.thrust_sent_n = math.nan, math.nan, math.nan
+        g.thrust_felt_n = math.nan
 
     def _airborne(self, vehicle: str, g: VehicleGuard, own) -> bool:
         """Whether a silent controller's vehicle may be in the air: it was last commanded
@@ -369,9 +404,13 @@ class LinkGuard:
         hover = g.hover_thrust_n
         if not math.isfinite(hover):
             return self._cut(g, "no hover thrust known: cut")
-        weight = self.weights.get(vehicle, math.inf)
-        if own is not None and nobody_above(own[1], others, s.above_radius_m):
+        weight = self.weights.get(vehicle, math.nan)
+        weight = weight if math.isfinite(weight) else g.hover_thrust_n
+        free = own is not None and nobody_above(own[1], others, s.above_radius_m)
+        if free:
             hover = min(hover, s.free_hover_max * weight)  # no downwash to carry
+        if math.isfinite(g.hold_n):
+            hover = g.hold_n  # what the observer has learnt beats what was last commanded
         if now_s - g.takeover_t0_s > s.done_grace_s:
             return self._cut(g, "guided descent timed out: cut")
         if own is None or now_s - own[0] > s.state_stale_s:
@@ -384,6 +423,7 @@ class LinkGuard:
             if blind_s > (s.blind_hold_s if below else s.blind_window_s):
                 return self._cut(g, f"no state for {blind_s:.2f} s: cut")
             fraction = 1.0 if below else s.blind_fraction
+            g.vz_hat_m_s = math.nan  # the observer starts again from the next state seen
             return Sent(fraction * hover, self._blind_rates(g, own, now_s), "failsafe", "blind")
         g.blind_since_s = math.nan
         x = own[1]
@@ -408,9 +448,19 @@ class LinkGuard:
             # never raised either: a vehicle rising above its reference is pulled back down
             lead = min(float(x[2]) - MAX_LEAD_M, g.z_ref_m)
             g.z_ref_m = max(g.z_ref_m + sink * dt, lead, floor - 0.05)
-        trim = g.trim_m_s2 + s.ki_z * (g.z_ref_m - float(x[2])) * dt
-        g.trim_m_s2 = min(max(trim, -s.trim_max_m_s2), s.trim_max_m_s2)
-        thrust, rates = guided_command(x, g.z_ref_m, sink, hover, s, g.xy_ref, g.trim_m_s2, weight)
+        mass = weight / GRAVITY_M_S2
+        if math.isnan(g.vz_hat_m_s) or math.isnan(g.thrust_sent_n):
+            g.hold_n, g.vz_hat_m_s, g.thrust_felt_n = hover, float(x[5]), hover
+        elif dt > 0.0:
+            g.thrust_felt_n += (g.thrust_sent_n - g.thrust_felt_n) * min(dt / s.thrust_lag_s, 1.0)
+            g.hold_n, g.vz_hat_m_s = observe_hold(g.hold_n, g.vz_hat_m_s, x, g.thrust_felt_n,
+                                                  mass, dt, s.observer_rad_s)  # fmt: skip
+        top = s.free_hover_max if free else s.hover_band[1]
+        g.hold_n = min(max(g.hold_n, s.hover_band[0] * weight), top * weight)
+        lo, hi = s.thrust_band
+        bounds = (lo * min(g.hold_n, weight), hi * g.hold_n)
+        thrust, rates = guided_command(x, g.z_ref_m, sink, g.hold_n, mass, bounds, s, g.xy_ref)
+        g.thrust_sent_n = thrust
         return Sent(thrust, rates, "failsafe", "takeover")
 
     def _hand_over(self, g: VehicleGuard, z_m: float, floor_m: float) -> Sent:

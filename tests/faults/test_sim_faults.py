@@ -189,6 +189,28 @@ def test_a_controller_returning_nan_lands_the_team(tmp_path):
     assert "formation_hold -> abort" in flight.phases()
 
 
+def test_a_stopped_controller_s_vehicle_is_landed_by_its_link_guard_without_a_climb(tmp_path):
+    """cf3's controller sends nothing for 1 s (a SIGSTOPped controller process): its link
+    guard takes cf3 over after takeover_s, moves it out of cf1's column and lands it; the
+    holding thrust it was left (1.35 x its weight, under cf1's downwash) is observed down as
+    the downwash goes, so cf3 rises less than 0.16 m (the held thrust lifted it 0.22-0.26 m).
+    The takeover is latched: the controller that resumes never flies cf3 again. The
+    simulation has no heartbeats: the supervisor does not see the stall, cf1 flies on."""
+    flight = fly(tmp_path, Fault("stall", T_FAULT_S, 1.0, "cf3"))
+    assert_safe(flight)
+    taken = [e for e in flight.kinds("link_failsafe", "link-radio_b") if e.vehicle == "cf3"]
+    assert taken and "controller silent" in taken[0].detail
+    assert 0.09 <= taken[0].t_s - T_FAULT_S < 0.12
+    t, x = flight.tracks["cf3"]
+    assert outcome.worst_climb({"cf3": (t, x)}, T_FAULT_S) < 0.16
+    log = read_flight_log(tmp_path)
+    tc, _ = log.commands("cf3")
+    status = log.command_status("cf3")
+    resumed = (tc > T_FAULT_S + 1.0) & (tc < T_FAULT_S + 2.0)
+    assert resumed.any() and set(status[resumed]) == {"failsafe"}, "latched"
+    assert not flight.cut_in_air()
+
+
 def test_a_solver_overrunning_its_deadline_for_half_a_second_warns(tmp_path):
     flight = fly(tmp_path, Fault("overrun", T_FAULT_S, 0.5, "cf3", 3.0))
     assert_safe(flight)

@@ -322,12 +322,16 @@ def test_guard_on_the_floor_sends_zero_not_a_descent():
 def test_guided_command_levels_and_corrects_height():
     s = GuardSettings()
     tilted = np.array([0, 0, 1.0, 0, 0, 0, math.sin(0.1), 0.0, 0.0, math.cos(0.1)])  # roll 0.2
-    thrust, rates = guided_command(tilted, 1.0, 0.0, 0.33, s)
+    mass, bounds = 0.33 / 9.81, (0.2, 0.43)
+    thrust, rates = guided_command(tilted, 1.0, 0.0, 0.33, mass, bounds, s)
     assert rates[0] == pytest.approx(-s.k_level * 0.2, rel=1e-6) and rates[1] == 0.0
     assert thrust > 0.33, "tilted: more thrust for the same lift"
-    low, _ = guided_command(obs(z=0.9).x, 1.0, 0.0, 0.33, s)
-    high, _ = guided_command(obs(z=1.1).x, 1.0, 0.0, 0.33, s)
-    assert low > 0.33 > high and high >= s.thrust_band[0] * 0.33
+    low, _ = guided_command(obs(z=0.9).x, 1.0, 0.0, 0.33, mass, bounds, s)
+    high, _ = guided_command(obs(z=1.1).x, 1.0, 0.0, 0.33, mass, bounds, s)
+    assert low > 0.33 > high
+    assert low == pytest.approx(0.33 + mass * s.kp_z * 0.1)
+    floor, _ = guided_command(obs(z=3.0).x, 1.0, 0.0, 0.33, mass, bounds, s)
+    assert floor == bounds[0], "within its bounds"
 
 
 def test_guard_leaves_the_stack_sideways_before_descending_and_lands_through_a_disarm():
@@ -418,6 +422,44 @@ def test_a_guided_descent_lands_whatever_hover_thrust_it_was_left(believed, need
     assert top < 0.5
     fall = math.sqrt(vz * vz + 2.0 * 9.81 * z)
     assert (fall if touchdown is None else -touchdown) < 1.2, "touches down below 1.2 m/s"
+
+
+@pytest.mark.parametrize("delay_s", [0.0, 0.04, 0.08])
+def test_a_guided_vehicle_leaving_the_downwash_does_not_climb_on_the_thrust_it_left(delay_s):
+    """The bottom vehicle of a stack holds 1.35 x its weight under the jet of the one above;
+    taken over, it moves out of the column and the jet's push goes in 0.3 s. A vertical
+    point mass behind a 50 ms motor lag and ``delay_s`` of radio and mocap delay: the
+    guard's observer follows the holding thrust down, so the vehicle rises less than 0.16 m
+    (the thrust it was left, held, lifted it 0.22-0.29 m in the two-stack), settles
+    within 3 cm of where it was taken over (held there: a vehicle below) with its thrust near
+    its weight, and does not oscillate."""
+    mass, dt, tau = 0.034, 0.0025, 0.05
+    weight = mass * 9.81
+    g = LinkGuard(["cf3"], GuardSettings(takeover_s=0.1), {"cf3": 0.0}, 0.0, {"cf3": weight})
+    g.command_arrived("cf3", 1.0, 1.35 * weight, 1.35 * weight)
+    g.controller_lost()
+    z, vz, applied, t, top = 0.75, 0.0, 1.35 * weight, 1.0, 0.75
+    pending, thrusts = [], []
+    for _ in range(int(4.0 / dt)):
+        push = 0.35 * weight * min(max(1.0 - (t - 1.1) / 0.3, 0.0), 1.0)
+        seen = obs(z=z, vz=vz, t_s=t).x
+        others = [obs(z=1.05, x=0.0 if t < 1.4 else 0.35).x, obs(z=0.3).x]  # above; below
+        out = g.decide("cf3", t + delay_s, None, (t + delay_s, seen), others, "trajectory", "ok")
+        pending.append((t + delay_s, out.thrust_n))
+        while pending and pending[0][0] <= t:
+            command = pending.pop(0)[1]
+        if t >= 1.0 + delay_s:
+            applied += (command - applied) * dt / tau
+        vz += (applied - push - weight) / mass * dt  # the jet pushes down
+        z += vz * dt
+        top, t = max(top, z), t + dt
+        thrusts.append(out.thrust_n)
+    assert out.mode == "takeover", "held: a vehicle below it"
+    assert top - 0.75 < 0.16
+    assert abs(z - 0.75) < 0.03
+    assert g.vehicles["cf3"].hold_n == pytest.approx(weight, rel=0.03)
+    tail = np.asarray(thrusts[-int(1.0 / dt):])
+    assert np.ptp(tail) < 0.05 * weight, "settled, not oscillating"
 
 
 def test_blind_the_guard_levels_a_vehicle_it_last_saw_tilted():
