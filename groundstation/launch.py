@@ -79,7 +79,7 @@ class LaunchOptions:
     raise_priority: bool = True
     realtime: bool = False
     restart_delay_s: float = 0.0
-    link_standby: bool = True  # a hot standby beside each link process
+    standbys: bool = True  # a hot standby beside the bus and each link process
     say: Callable[[str], None] = lambda line: None
     on_phase: Callable[[str, Launcher], None] | None = None
 
@@ -101,7 +101,7 @@ class Launcher:
             self.config = replace(
                 self.config, viewer=replace(self.config.viewer, mode=options.viewer_mode)
             )
-        self.specs = process_graph(self.config, standby=options.link_standby)
+        self.specs = process_graph(self.config, standby=options.standbys)
         self.refs = compose.references(self.config)
         for vehicle in self.config.vehicle_names:
             residual_for(self.config, vehicle)  # a missing model: SetupError now

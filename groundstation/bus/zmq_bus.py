@@ -46,6 +46,10 @@ HIGH_WATER_MARK = 100_000
 """Send and receive queue bound, messages (libzmq zmq_setsockopt(3) ZMQ_SNDHWM: a PUB socket
 drops what exceeds its high-water mark, so a low one loses messages in bursts)."""
 LINGER_MS = 200
+RECONNECT_IVL_MS = 10
+"""How soon a client socket tries its endpoint again after losing it (libzmq
+zmq_setsockopt(3) ZMQ_RECONNECT_IVL, 100 ms by default): a bus taken over by its standby
+is reached by every publisher and subscriber within this."""
 
 
 @dataclass(frozen=True)
@@ -133,6 +137,7 @@ class Bus:
     def _socket(self, kind: int) -> zmq.Socket:
         sock = self.context.socket(kind)
         sock.linger = LINGER_MS
+        sock.reconnect_ivl = RECONNECT_IVL_MS
         if self.curve is not None:
             secure_client(sock, self.curve)
         self._sockets.append(sock)

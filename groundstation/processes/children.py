@@ -85,12 +85,17 @@ class Children:
             os.close(fd)
 
     def _args(self, spec: ProcessSpec, resume: bool) -> ProcessArgs:
-        """A restarted link process comes back as its radio's new hot standby (the old
-        standby has the radio by then); anything else restarted resumes the flight."""
+        """A restarted process that has a hot standby (a link process, the bus) comes back
+        as the new standby (the old standby has taken over by then); anything else
+        restarted resumes the flight, a link process without a standby too."""
         args = self.args_of(spec)
-        if spec.standby or (resume and spec.module.endswith(".link")):
+        if spec.standby or (resume and self._has_standby(spec)):
             return dataclasses.replace(args, standby=True)
         return dataclasses.replace(args, resume=True) if resume else args
+
+    def _has_standby(self, spec: ProcessSpec) -> bool:
+        return any(c.spec.standby and (c.spec.module, c.spec.target) == (spec.module, spec.target)
+                   for c in self.by_name.values())  # fmt: skip
 
     def pid(self, name: str) -> int:
         return self.by_name[name].popen.pid

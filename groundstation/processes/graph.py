@@ -6,7 +6,9 @@ design card has it: ``ctl-<radio>`` runs the controllers of every vehicle on tha
 loop at the radio's rate, and ``link-<radio>`` (no solver) owns the radio, the failsafes that
 must survive a controller crash and the emergency stop; the controller hands its commands to
 the link process on a socket of their own; beside each link process a hot standby waits to
-take its radio the moment it dies. Then the viewer (unless ``viewer.mode = "off"``).
+take its radio the moment it dies, and beside the bus one to bind the bus's endpoints the
+moment it dies (groundstation.processes.standby). Then the viewer (unless
+``viewer.mode = "off"``).
 
 Scheduling (once a process is ready; before that it only has niceness ``REALTIME_NICE``,
 so that building controllers does not starve the machine): with ``--realtime`` every process
@@ -47,6 +49,7 @@ class ProcessSpec:
 
 
 LINK_PRIORITY = 54
+BUS_STANDBY = "bus-standby"
 
 
 def controller_name(radio: str) -> str:
@@ -66,9 +69,12 @@ def standby_name(radio: str) -> str:
 
 def process_graph(config, standby: bool = True) -> list[ProcessSpec]:
     """Every process of the flight, in start order (the bus first); ``standby``: a hot
-    standby beside each link process."""
+    standby beside the bus and each link process."""
     rt = {"nice": REALTIME_NICE, "realtime": REALTIME_PRIORITY}
     specs = [ProcessSpec("bus", "groundstation.processes.bus", restartable=True, **rt)]
+    if standby:
+        specs.append(ProcessSpec(BUS_STANDBY, "groundstation.processes.bus", critical=False,
+                                 restartable=True, standby=True, **rt))  # fmt: skip
     if config.mocap.source == "mock":
         specs.append(
             ProcessSpec("plant", "groundstation.processes.plant", nice=-10, realtime=PLANT_PRIORITY)

@@ -12,8 +12,9 @@ it hands to the link is logged (``commands`` stream: ``t_s`` = handed to the lin
 ``tick_t_s`` = the control tick that made it, ``state_t_s`` = the state it used).
 
 Each radio has a hot standby link process besides the active one (``link-<radio>-standby``):
-fully imported, it waits on the radio's lock and takes the radio the moment the active one
-dies, streaming at once (``--resume``), while the launcher starts a new standby.
+fully imported, it waits on the radio's lock (groundstation.processes.standby) and takes the
+radio the moment the active one dies, streaming at once (``--resume``), while the launcher
+starts a new standby.
 
 On SIGTERM, or when the launcher is gone, it sends every vehicle zero thrust (and, where the
 link has it, the firmware's emergency stop when the vehicle was in the air) before closing.
@@ -22,10 +23,7 @@ link has it, the firmware's emergency stop when the vehicle was in the air) befo
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import math
-import time
-from pathlib import Path
 from typing import get_args
 
 import zmq
@@ -46,6 +44,7 @@ from groundstation.messages import (
     TimingStats,
 )
 from groundstation.processes.common import ProcessContext, main_of
+from groundstation.processes.standby import hold_the_lock
 from groundstation.processes.team_view import TeamView
 
 STATS_PERIOD_S = 0.1
@@ -59,8 +58,6 @@ while the guard may have to fly a vehicle itself."""
 LOG_FLUSH_S = 0.1
 CONNECT_TIMEOUT_S = 10.0
 POSE_FRESH_S = 0.05
-STANDBY_POLL_S = 0.02
-"""How often a hot standby tries the radio's lock [s]."""
 STALL_S = 0.1
 """A controller silent this long [s] in the air has stalled: the guard takes its vehicles
 over. A controller that dies is noticed at once (its socket disconnects)."""
@@ -72,37 +69,13 @@ def command_endpoint(ctx: ProcessContext, radio: str) -> str:
     return private_endpoint(ctx.config.bus, ctx.args.ipc_dir, f"cmd-{radio}")
 
 
-def take_the_radio(ctx: ProcessContext, radio: str):
-    """Hold the radio's lock (``<socket dir>/link-<radio>.lock``): at once for the first link
-    process, or, for its hot standby, the moment the active one dies (the kernel releases a
-    dead process's flock at once). Returns (the lock file, whether this process waited: then
-    it takes over a flight in progress). A standby reports ready while it waits."""
-    path = Path(private_endpoint(ctx.config.bus, ctx.args.ipc_dir, f"link-{radio}.lock")[6:])
-    lock = path.open("a")
-    waited = False
-    while ctx.running:
-        try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            if not waited:
-                ctx.ready()
-            waited = True
-        else:
-            if waited or not ctx.args.standby:
-                return lock, waited
-            fcntl.flock(lock, fcntl.LOCK_UN)  # a standby never takes the radio first
-        ctx.heartbeat()
-        time.sleep(STANDBY_POLL_S)
-    return lock, waited
-
-
 def main(ctx: ProcessContext) -> None:
     cfg, radio = ctx.config, ctx.args.target
     if radio not in cfg.radios:
         raise ValueError(f"--target must name a radio of the config, got {radio!r}")
     if ctx.args.standby:
         from drivers.radio import cflib_link, fake_dongle  # noqa: F401  (imported while waiting)
-    lock, took_over = take_the_radio(ctx, radio)
+    lock, took_over = hold_the_lock(ctx, f"link-{radio}")
     if not ctx.running:
         return
     if took_over:

@@ -134,7 +134,7 @@ def test_a_slow_link_restart_leaves_the_vehicle_to_the_firmware(fly):
     stops and locks it (it falls), which the standby above never lets happen."""
     killed, on_phase = kill_in_hold("link-radio_b")
     report, launcher = fly("kill_istack.toml", on_phase=on_phase, restart_delay_s=1.5,
-                           link_standby=False)  # fmt: skip
+                           standbys=False)  # fmt: skip
     log = read_flight_log(report.run_dir)
     stops = [e for e in log.events() if e.kind == "emergency_stop" and e.vehicle == "cf3"]
     assert stops and stops[0].t_s > killed["t_s"], [e.kind for e in log.events()]

@@ -6,6 +6,7 @@ import math
 import time
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from groundstation import compose
 from groundstation.clock import MonotonicClock, SimulatedClock, make_clock
 from groundstation.config import load_config
 from groundstation.control.reference import ReferenceTable
+from groundstation.processes.children import Children
 from groundstation.processes.common import ProcessArgs, parse_args
 from groundstation.processes.graph import process_graph, supervised
 from groundstation.processes.mocap import StateEstimator
@@ -81,14 +83,42 @@ def test_graph_names_every_process_once():
     names = [s.name for s in process_graph(CFG)]
     assert names[0] == "bus" and len(names) == len(set(names))
     assert {"plant", "mocap", "supervisor", "ctl-radio_a", "link-radio_a", "ctl-radio_b",
-            "link-radio_b", "link-radio_a-standby", "viewer"} <= set(names)  # fmt: skip
+            "link-radio_b", "link-radio_a-standby", "bus-standby",
+            "viewer"} <= set(names)  # fmt: skip
     assert not any(n.startswith("ctl-cf") for n in names), "one controller process per radio"
     off = replace(CFG, viewer=replace(CFG.viewer, mode="off"))
     assert "viewer" not in [s.name for s in process_graph(off)]
     watched = supervised(CFG)
     assert "bus" not in watched and "supervisor" not in watched and watched["launcher"]
     assert watched["viewer"] is False and watched["ctl-radio_a"] is True
-    assert watched["link-radio_a-standby"] is False
+    assert watched["link-radio_a-standby"] is False and watched["bus-standby"] is False
+    no_standbys = [s.name for s in process_graph(CFG, standby=False)]
+    assert not [n for n in no_standbys if "standby" in n]
+
+
+def test_a_restarted_process_comes_back_as_the_standby_only_when_it_has_one(tmp_path):
+    """The old standby has taken over by the time the dead process restarts: the restarted
+    one is the new standby; without a standby in the graph it resumes the flight itself
+    (it would otherwise wait for a lock nobody holds)."""
+
+    def children(standby):
+        specs = {s.name: s for s in process_graph(CFG, standby=standby)}
+        def args_of(spec):
+            return ProcessArgs(tmp_path / "c.toml", tmp_path, spec.name)
+
+        kids = Children(tmp_path, args_of, lambda kind, detail: None)
+        kids.by_name = {n: SimpleNamespace(spec=s) for n, s in specs.items()}
+        return kids, specs
+
+    kids, specs = children(standby=True)
+    for name in ("bus", "link-radio_a"):
+        args = kids._args(specs[name], resume=True)
+        assert args.standby and not args.resume, name
+    assert kids._args(specs["mocap"], resume=True).resume
+    assert not kids._args(specs["bus"], resume=False).standby, "the first start is the active"
+    kids, specs = children(standby=False)
+    args = kids._args(specs["link-radio_a"], resume=True)
+    assert args.resume and not args.standby
 
 
 def test_clocks():
