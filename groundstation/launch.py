@@ -38,6 +38,7 @@ from groundstation.messages import (
     FlightEvent,
     FlightPhase,
     Heartbeat,
+    LinkStats,
     VehicleState,
     Verdict,
 )
@@ -79,7 +80,7 @@ class LaunchOptions:
     raise_priority: bool = True
     realtime: bool = False
     restart_delay_s: float = 0.0
-    standbys: bool = True  # a hot standby beside the bus and each link process
+    standbys: bool = True  # a hot standby beside the bus, mocap and each link process
     say: Callable[[str], None] = lambda line: None
     on_phase: Callable[[str, Launcher], None] | None = None
 
@@ -91,6 +92,7 @@ class Observed:
     process_state: dict[str, str] = field(default_factory=dict)
     states: dict[str, VehicleState] = field(default_factory=dict)
     verdict: Verdict | None = None
+    onboard_yaw_rad: dict[str, float] = field(default_factory=dict)  # per vehicle, NaN: unread
 
 
 class Launcher:
@@ -225,20 +227,28 @@ class Launcher:
         msg = self.verdict_sub.recv()
         if msg is not None:
             self.seen.verdict = msg
+        for v, sub in self.link_subs.items():
+            msg = sub.recv()
+            if msg is not None and v not in self.seen.onboard_yaw_rad:
+                self.seen.onboard_yaw_rad[v] = msg.onboard_yaw_rad  # read once, at connection
 
     def _inputs(self, now: float) -> sq.SequenceInputs:
         ready = all(self.seen.process_state.get(s.name) in READY_STATES for s in self.specs)
         fresh = {v: s for v, s in self.seen.states.items() if now - s.t_s <= SEEN_FRESH_S}
-        seen_all = set(fresh) == set(self.config.vehicle_names)
-        if seen_all and self.state.phase == "connect":
+        names = set(self.config.vehicle_names)
+        seen_all = set(fresh) == names
+        if seen_all and self.state.phase == "connect" and set(self.seen.onboard_yaw_rad) == names:
             pads = {v: self.config.vehicles[v].pad_m for v in self.config.vehicle_names}
-            reasons = prearm_reasons(self.config.supervisor.prearm, pads, fresh)
+            reasons = prearm_reasons(self.config.supervisor.prearm, pads, fresh,
+                                     self.seen.onboard_yaw_rad)  # fmt: skip
             if reasons != self.prearm:
                 self._event("prearm", "", "; ".join(reasons) or "every vehicle on its pad")
                 self.options.say("refusing to arm: " + "; ".join(reasons) if reasons
                                  else "pre-arm checks pass")  # fmt: skip
             self.prearm = reasons
             seen_all = not reasons
+        elif self.state.phase == "connect":
+            seen_all = False  # the link processes' first LinkStats carry the onboard yaws
         v = self.seen.verdict
         level = v.level if v is not None and now - v.t_s <= VERDICT_GRACE * v.valid_for_s else None
         cut = {n for n, a in zip(v.vehicles, v.actions, strict=True) if a == "cut"} if level else ()
@@ -359,6 +369,10 @@ class Launcher:
         }
         self.verdict_sub = self.bus.subscriber(topics.exact("verdict"), latest=True,
                                                expect=Verdict)  # fmt: skip
+        self.link_subs = {
+            v: self.bus.subscriber(topics.exact("link", v), latest=True, expect=LinkStats)
+            for v in self.config.vehicle_names
+        }
 
     def _close_bus(self) -> None:
         if hasattr(self, "bus"):

@@ -92,6 +92,18 @@ def measured(doc: str) -> Any:
     return _spec(check, doc)
 
 
+def angle(doc: str) -> Any:
+    """An angle in [-pi, pi] rad that is NaN while not yet measured."""
+
+    def check(value: Any, name: str) -> float:
+        x = _real(value, name)
+        if not (math.isnan(x) or -math.pi <= x <= math.pi):
+            raise MessageError(f"{name} must be in [-pi, pi] rad or NaN (not measured), got {x}")
+        return x
+
+    return _spec(check, doc)
+
+
 def count(doc: str) -> Any:
     """An integer >= 0 that fits in an unsigned 64-bit word."""
 
@@ -388,6 +400,11 @@ class LinkStats(Message):
     thrust_n: float = _default(
         math.nan, measured("collective thrust of the last setpoint sent, N (NaN: unknown)")
     )
+    onboard_yaw_rad: float = _default(
+        math.nan,
+        angle("vehicle's own yaw estimate at connection, before any external pose, rad "
+              "(about world z, counted from its heading at power-on; NaN: not read)"),
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -75,9 +75,20 @@ def sweep_config(n: int, per_radio: int, variant: str, hold_s: float) -> str:
     return "\n".join(lines) + "\n"
 
 
+BATTERY_FLIGHT_S = 120.0
+"""The long flight measures the graph, not the battery: its plant's batteries hold charge for
+the same draw as this long a flight would make with the stock pack [s] (the tight I-stack's
+bottom vehicle, at 1.6 x its hover thrust, reaches the critical 3.7 V in a few minutes)."""
+
+
 def long_config(path: Path, out: Path, seconds: float) -> Path:
-    """``path``'s setup with a hold and a slow 2 m traverse making it about ``seconds`` long."""
+    """``path``'s setup with a hold and a slow 2 m traverse making it about ``seconds`` long;
+    beyond BATTERY_FLIGHT_S the plant's battery capacity grows with the flight."""
     cfg = load_config(path)
+    fw = cfg.plant.firmware
+    scale = max(seconds / BATTERY_FLIGHT_S, 1.0)
+    firmware = dataclasses.replace(fw, battery_capacity_ah=fw.battery_capacity_ah * scale)
+    cfg = dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, firmware=firmware))
     hold = max(seconds / 2.0 - 10.0, 1.0)
     speed = 2.0 / max(seconds / 2.0, 1.0)
     traj = dataclasses.replace(cfg.trajectory, settle_s=hold, traverse_m=(2.0, 0.0, 0.0),

@@ -33,6 +33,9 @@ class LinkCounters:
     until the first sample). ``setpoints`` counts setpoints handed to cflib, ``superseded``
     those replaced by a newer one before cflib could take them (newest wins). ``failed`` is
     why the link is gone ("" while it is healthy), e.g. cflib's "Too many packets lost".
+    ``onboard_yaw_rad`` is the vehicle's own yaw estimate (``stateEstimate.yaw``) as it read
+    at connection, before the first external pose: the yaw it has counted since power-on
+    (NaN: not read), for the pre-arm frame check.
     """
 
     sent: int = 0
@@ -45,6 +48,7 @@ class LinkCounters:
     setpoints: int = 0
     superseded: int = 0
     failed: str = ""
+    onboard_yaw_rad: float = math.nan
 
 
 ACK_WINDOW = 200

@@ -7,8 +7,10 @@ then per vehicle, before anything can arm it: ``stabilizer.controller = 1`` (PID
 ``stabilizer.estimator = 2`` (Kalman: it fuses the external poses) and
 ``flightmode.stabModeRoll = stabModePitch = 0`` (rate mode) written and read back (a read-back
 that differs is a LinkError naming the vehicle: the firmware would read body rates as
-angles), its firmware version and device type read, and a battery log block (``pm.vbat``,
-``battery_period_ms``) started.
+angles), its firmware version and device type read, and a health log block (``pm.vbat`` and
+``stateEstimate.yaw``, every ``battery_period_ms``) started; its first sample, read before
+any external pose is sent, gives the yaw the vehicle counted since power-on (the pre-arm
+frame check compares it with the mocap yaw: groundstation.safety.prearm).
 
 Streaming: ``send_setpoint`` puts into the vehicle's latest-value slot (drivers.radio.mailbox)
 and returns; one sender thread per vehicle (drivers.radio.vehicle_sender) hands the newest
@@ -46,6 +48,7 @@ from drivers.radio.cflib_setup import (
     RATE_MODE_PARAMS,
     FirmwareInfo,
     firmware_info,
+    has_log_variable,
     set_and_verify,
     start_log,
 )
@@ -56,6 +59,10 @@ from drivers.radio.vehicle_sender import WATCHDOG_PERIOD_S, VehicleSender
 log = logging.getLogger(__name__)
 
 DEFAULT_TOC_CACHE = Path.home() / ".cache" / "groundstation" / "cflib-toc"
+YAW_LOG = "stateEstimate.yaw"
+"""The onboard yaw estimate [deg] (estimator log group of crazyflie-firmware stabilizer.c)."""
+HEALTH_WAIT_S = 1.0
+"""Longest wait at connection for a vehicle's first health log sample [s]."""
 SENDER_JOIN_S = 2.5
 _init_lock = threading.Lock()
 
@@ -91,6 +98,8 @@ class _Vehicle:
     latency_ms: float = math.nan
     link_quality: float = math.nan
     battery_v: float = math.nan
+    onboard_yaw_rad: float = math.nan
+    health_seen: threading.Event = field(default_factory=threading.Event)
     firmware: FirmwareInfo | None = None
     logs: list = field(default_factory=list)
 
@@ -175,6 +184,11 @@ class CflibRadioLink:
             self._wait_connected(v, deadline)
         for v in self._vehicles.values():
             self._configure(v, deadline)
+        for v in self._vehicles.values():  # the blocks run in parallel: one period in all
+            if self.battery_period_ms > 0 and not v.health_seen.wait(
+                max(min(deadline - time.monotonic(), HEALTH_WAIT_S), 0.0)
+            ):
+                log.warning("%s: %s sent no health log sample at connection", self.radio, v.name)
 
     def _complete_behind(self, deadline: float) -> None:
         try:
@@ -214,12 +228,18 @@ class CflibRadioLink:
             set_and_verify(v.cf, v.name, name, value, deadline)
         v.firmware = firmware_info(v.cf, v.name, deadline)
 
-        def battery(_t_ms, data):
+        def health(_t_ms, data):
             v.battery_v = float(data.get("pm.vbat", math.nan))
+            unposed = v.sender is None or v.sender.poses_sent == 0
+            if unposed and not v.health_seen.is_set() and YAW_LOG in data:
+                yaw = math.radians(float(data[YAW_LOG]))
+                v.onboard_yaw_rad = math.atan2(math.sin(yaw), math.cos(yaw))  # into [-pi, pi]
+            v.health_seen.set()
 
         if self.battery_period_ms > 0:
+            names = ["pm.vbat"] + ([YAW_LOG] if has_log_variable(v.cf, YAW_LOG) else [])
             period = self.battery_period_ms
-            v.logs.append(start_log(v.cf, v.name, "battery", ["pm.vbat"], period, battery))
+            v.logs.append(start_log(v.cf, v.name, "health", names, period, health))
 
     # --- streaming (never blocks) ---------------------------------------------------------
 
@@ -266,7 +286,7 @@ class CflibRadioLink:
             sent=sent, acked=acked, lost=lost, latency_ms=float(v.latency_ms), ack_ratio=ratio,
             link_quality=v.link_quality, battery_v=v.battery_v,
             setpoints=v.sender.setpoints_sent if v.sender else 0,
-            superseded=mb.superseded, failed=v.failed,
+            superseded=mb.superseded, failed=v.failed, onboard_yaw_rad=v.onboard_yaw_rad,
         )  # fmt: skip
 
     def firmware(self, vehicle: str) -> FirmwareInfo | None:

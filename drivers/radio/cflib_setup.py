@@ -107,6 +107,14 @@ def firmware_info(cf, vehicle: str, deadline: float) -> FirmwareInfo:
     )
 
 
+def has_log_variable(cf, name: str) -> bool:
+    """Whether the vehicle's log table of contents has ``name`` ("group.variable")."""
+    try:
+        return cf.log.toc.get_element_by_complete_name(name) is not None
+    except (KeyError, ValueError, AttributeError):
+        return False
+
+
 def start_log(
     cf,
     vehicle: str,

@@ -44,9 +44,11 @@ def check_flight(cfg: FlightConfig, controller_tables: set[str], gravity_m_s2: f
 
 
 def _names(cfg: FlightConfig, file: Path) -> None:
-    for name in cfg.plant.radio.switched_off:
-        if name not in cfg.vehicles:
-            raise ConfigError(file, "plant.radio.switched_off", f"{name!r} is not a vehicle")
+    for key, names in (("plant.radio.switched_off", cfg.plant.radio.switched_off),
+                       ("plant.mocap.misaligned", cfg.plant.mocap.misaligned)):  # fmt: skip
+        for name in names:
+            if name not in cfg.vehicles:
+                raise ConfigError(file, key, f"{name!r} is not a vehicle")
     for table, names in (("vehicles", cfg.vehicles), ("radios", cfg.radios)):
         if not names:
             raise ConfigError(file, table, f"no {table} defined")

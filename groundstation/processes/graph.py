@@ -6,9 +6,9 @@ design card has it: ``ctl-<radio>`` runs the controllers of every vehicle on tha
 loop at the radio's rate, and ``link-<radio>`` (no solver) owns the radio, the failsafes that
 must survive a controller crash and the emergency stop; the controller hands its commands to
 the link process on a socket of their own; beside each link process a hot standby waits to
-take its radio the moment it dies, and beside the bus one to bind the bus's endpoints the
-moment it dies (groundstation.processes.standby). Then the viewer (unless
-``viewer.mode = "off"``).
+take its radio the moment it dies, beside the bus one to bind the bus's endpoints and beside
+the mocap process one to open the motion capture (groundstation.processes.standby). Then the
+viewer (unless ``viewer.mode = "off"``).
 
 Scheduling (once a process is ready; before that it only has niceness ``REALTIME_NICE``,
 so that building controllers does not starve the machine): with ``--realtime`` every process
@@ -50,6 +50,7 @@ class ProcessSpec:
 
 LINK_PRIORITY = 54
 BUS_STANDBY = "bus-standby"
+MOCAP_STANDBY = "mocap-standby"
 
 
 def controller_name(radio: str) -> str:
@@ -69,7 +70,7 @@ def standby_name(radio: str) -> str:
 
 def process_graph(config, standby: bool = True) -> list[ProcessSpec]:
     """Every process of the flight, in start order (the bus first); ``standby``: a hot
-    standby beside the bus and each link process."""
+    standby beside the bus, the mocap process and each link process."""
     rt = {"nice": REALTIME_NICE, "realtime": REALTIME_PRIORITY}
     specs = [ProcessSpec("bus", "groundstation.processes.bus", restartable=True, **rt)]
     if standby:
@@ -79,8 +80,11 @@ def process_graph(config, standby: bool = True) -> list[ProcessSpec]:
         specs.append(
             ProcessSpec("plant", "groundstation.processes.plant", nice=-10, realtime=PLANT_PRIORITY)
         )
+    specs.append(ProcessSpec("mocap", "groundstation.processes.mocap", restartable=True, **rt))
+    if standby:
+        specs.append(ProcessSpec(MOCAP_STANDBY, "groundstation.processes.mocap", critical=False,
+                                 restartable=True, standby=True, **rt))  # fmt: skip
     specs += [
-        ProcessSpec("mocap", "groundstation.processes.mocap", restartable=True, **rt),
         ProcessSpec(
             "supervisor",
             "groundstation.processes.supervisor",

@@ -283,6 +283,7 @@ def _stats(ctx, link, radio: str, vehicles, now: float, thrust_n: dict) -> None:
             t_s=now, seq=ctx.pub.seq(), radio=radio, vehicle=v, sent=c.sent,
             acked=c.acked, lost=c.lost, latency_ms=c.latency_ms,
             ack_ratio=c.ack_ratio, battery_v=c.battery_v, thrust_n=thrust_n[v],
+            onboard_yaw_rad=c.onboard_yaw_rad,
         ))  # fmt: skip
 
 

@@ -14,6 +14,12 @@ occluded fraction and rejected poses per vehicle, over the last second) goes out
 HEALTH_PERIOD_S. States are logged with source ``mocap``. The source is closed on exit (a
 libmotioncapture source kills its connection process). A source that cannot connect ends the
 process with one logged line naming the system and host (exit status 1, heartbeat failed).
+
+A hot standby (``mocap-standby``, groundstation.processes.standby) waits beside it, fully
+imported, on the motion capture's lock, and opens the source the moment the active process
+dies: the mock's frames come over the bus at once; a libmotioncapture source adds its
+connection time. A mocap process restarted from nothing took 0.4 s on a quiet machine and
+1.9 s under the dry-run's load, past the link guards' 0.6 s blind window.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ from groundstation.bus import topics
 from groundstation.loop import estimator as est
 from groundstation.messages import MocapFrame, VehicleState
 from groundstation.processes.common import ProcessContext, main_of
+from groundstation.processes.standby import hold_the_lock
 from groundstation.safety import mocap_health
 
 log = logging.getLogger(__name__)
@@ -104,6 +111,11 @@ def _row(vehicle: str, track: est.Track, valid: bool, refused: str = "") -> tupl
 def main(ctx: ProcessContext) -> None:
     cfg = ctx.config
     bodies = {v: cfg.vehicles[v].mocap_body for v in cfg.vehicle_names}
+    lock, took_over = hold_the_lock(ctx, "mocap")
+    if not ctx.running:
+        return
+    if took_over:
+        ctx.event("standby_took_over", "", f"{ctx.name} took the motion capture")
     try:
         frames = None
         if cfg.mocap.source == "mock":  # the plant's frames, read for the mock source
@@ -146,6 +158,7 @@ def main(ctx: ProcessContext) -> None:
                 )
     finally:
         source.close()
+        lock.close()
 
 
 def _publish(ctx: ProcessContext, now: float, rows) -> None:

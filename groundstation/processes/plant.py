@@ -50,7 +50,8 @@ class World:
         self.names = list(self.plant.names)
         bodies = [config.vehicles[n].mocap_body for n in self.names]
         seed = config.plant.seed
-        self.sensor = MocapSensor(config.plant.mocap, bodies, seed=seed)
+        turned = [config.vehicles[n].mocap_body for n in config.plant.mocap.misaligned]
+        self.sensor = MocapSensor(config.plant.mocap, bodies, seed=seed, misaligned=turned)
         delay_only = dataclasses.replace(config.plant.radio, loss_probability=0.0)
         self.channels = {
             n: CommandChannel(delay_only, seed=seed, stream=i) for i, n in enumerate(self.names)
@@ -100,9 +101,9 @@ class World:
                 truth = self.plant.true_states(self.state)
                 self.mocap = self.sensor.capture(self.mocap, t_next, truth)
                 self.captured.append((t_next + self.offset_s, truth))
-                z = self.state.z
+                z, hl = self.state.z, self.state.hl
                 for i, name in enumerate(self.names):
-                    values = self.log.values(z[i], i, t_next)
+                    values = self.log.values(z[i], i, t_next, hl[i])
                     values["t_s"] = t_next + self.offset_s
                     self.telemetry.append((name, values))
             if t_next >= target:

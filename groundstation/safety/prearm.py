@@ -11,9 +11,11 @@ before ``arm`` and refuses to arm while it returns anything.
 - **Frame** (:func:`frame_reasons`): on its pad a vehicle is level, so its body z axis must be
   within ``max_tilt_deg`` of world z (a rigid body defined y up is caught); and where the
   vehicle's onboard yaw is known (the firmware's ``stateEstimate.yaw`` before it is fed
-  external poses: it starts at 0 along the direction the vehicle faced at power-on), the
-  mocap yaw must agree within ``yaw_tolerance_deg``, so a rigid body whose x axis is not the
-  Crazyflie's forward is caught.
+  external poses, read by the link at connection: the estimators start at
+  ``kalman.initialYaw``, 0, along the heading the vehicle had at power-on or when the link
+  selected the Kalman estimator), the mocap yaw must agree within ``yaw_tolerance_deg``. A
+  rigid body whose x axis is not the Crazyflie's forward is caught, and so is a vehicle
+  that was not facing world +x then (the lab's convention: on its pad, facing +x).
 
 Positions world frame [m]; quaternions ``[qx, qy, qz, qw]``; yaw about world z [rad].
 """
@@ -103,7 +105,7 @@ def frame_reasons(
                 f"{v}: mocap yaw {math.degrees(mocap):.0f} deg but onboard yaw "
                 f"{math.degrees(onboard):.0f} deg ({diff:+.0f}, limit "
                 f"{limits.yaw_tolerance_deg:g}); is the rigid body's x axis the "
-                "Crazyflie's forward?"
+                "Crazyflie's forward, and was the vehicle powered on facing world +x?"
             )
     return out
 

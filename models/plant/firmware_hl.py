@@ -81,6 +81,7 @@ _RELAXED, _LANDING, _KALMAN = H.index("relaxed"), H.index("landing"), H.index("k
 _START, _END_Z, _T0 = H["start"], H.index("end_z"), H.index("t0")
 _DURATION, _YAW0, _YAW1 = H.index("duration"), H.index("yaw0"), H.index("yaw1")
 _INTEGRAL, _POSE, _POSE_T = H["integral"], H["pose"], H.index("pose_t")
+_YAW_OFFSET = H.index("yaw_offset")
 
 
 def rest_to_rest(tau: float) -> tuple[float, float, float]:
@@ -93,12 +94,21 @@ def rest_to_rest(tau: float) -> tuple[float, float, float]:
     return s, ds, dds
 
 
-def boot_row(h_row: np.ndarray, estimator: float) -> None:
-    """A booted vehicle with this ``stabilizer.estimator``: no external pose yet, planner
-    stopped, CRTP priority."""
+def boot_row(h_row: np.ndarray, estimator: float, true_yaw_rad: float = 0.0) -> None:
+    """A booted vehicle with this ``stabilizer.estimator``, standing at ``true_yaw_rad``: no
+    external pose yet, planner stopped, CRTP priority; its yaw estimate starts at 0
+    (kalman.initialYaw, 0 by default: the estimators count yaw from the heading at power-on)."""
     h_row[:] = 0.0
     h_row[_KALMAN] = 1.0 if int(estimator) == KALMAN else 0.0
     h_row[_POSE_T] = math.nan
+    h_row[_YAW_OFFSET] = _wrap(-true_yaw_rad)
+
+
+def yaw_estimate(h_row: np.ndarray, true_yaw_rad: float) -> float:
+    """The onboard yaw estimate [rad] of a vehicle whose true yaw is ``true_yaw_rad``: the
+    gyro-integrated yaw since power-on, or, once the Kalman filter has fused an external
+    pose with an orientation, that pose's yaw carried on by the gyro (no drift modelled)."""
+    return _wrap(true_yaw_rad + h_row[_YAW_OFFSET])
 
 
 def yaw_of(q) -> float:
@@ -121,19 +131,26 @@ class HighLevelCommander:
     # --- packets --------------------------------------------------------------------------
 
     @staticmethod
-    def pose(h_row: np.ndarray, position_m, t_s: float) -> None:
+    def pose(
+        h_row: np.ndarray, position_m, t_s: float, quaternion_xyzw=None, true_yaw_rad=0.0
+    ) -> None:
         """An external pose reached the estimator at plant time t_s [s] (only the Kalman
-        filter uses it)."""
+        filter uses it); with an orientation, the yaw estimate takes its yaw (the filter's
+        convergence is not modelled)."""
         if h_row[_KALMAN]:
             h_row[_POSE] = position_m
             h_row[_POSE_T] = t_s
+            if quaternion_xyzw is not None:
+                h_row[_YAW_OFFSET] = _wrap(yaw_of(quaternion_xyzw) - true_yaw_rad)
 
     @staticmethod
-    def select_estimator(h_row: np.ndarray, estimator: float) -> None:
-        """A write of ``stabilizer.estimator``: the new estimator starts without a pose."""
+    def select_estimator(h_row: np.ndarray, estimator: float, true_yaw_rad: float = 0.0) -> None:
+        """A write of ``stabilizer.estimator``: the new estimator starts without a pose, its
+        yaw from 0 (estimatorKalmanInit: kalman.initialYaw)."""
         kalman = 1.0 if int(estimator) == KALMAN else 0.0
         if kalman != h_row[_KALMAN]:
             h_row[_KALMAN], h_row[_POSE_T] = kalman, math.nan
+            h_row[_YAW_OFFSET] = _wrap(-true_yaw_rad)
 
     @staticmethod
     def notify_setpoint_stop(h_row: np.ndarray) -> None:

@@ -4,7 +4,10 @@ Computed from the plant's true state and firmware fields, in the firmware's unit
 ``gyro.*`` the body rates [deg/s]; ``acc.*`` the specific force in the body frame [g]
 (velocity differences between calls); ``stabilizer.roll/pitch/yaw`` [deg] with the
 firmware's legacy pitch (nose up positive, the negative of the right-handed pitch);
-``stateEstimate.*`` the true pose (the estimator with perfect motion capture);
+``stateEstimate.x/y/z/v*`` the true position and velocity (the estimator with perfect
+motion capture), ``stateEstimate.q*/yaw`` [deg] and ``stabilizer.yaw`` the true attitude
+turned about world z to the onboard yaw estimate (models.plant.firmware_hl.yaw_estimate:
+counted from the heading at power-on until an external pose with an orientation arrives);
 ``controller.rollRate/pitchRate/yawRate`` the rate setpoint of the rate loop [deg/s] (pitch
 legacy); ``controller.cmd_*`` the rate loop's outputs in the firmware's power-distribution
 counts (power_distribution_quadrotor.c legacy mixer: roll = (m3 + m4 - m1 - m2) / 2, pitch =
@@ -26,9 +29,10 @@ import numpy as np
 
 from models.plant import battery
 from models.plant.firmware import COUNTS_FULL_SCALE
+from models.plant.firmware_hl import yaw_estimate, yaw_of
 from models.plant.layout import Z
 from models.plant.settings import FirmwareSettings
-from models.rotation import rotation_np
+from models.rotation import quat_from_yaw_np, quat_multiply_np, rotation_np
 
 _X, _CMD, _ERR, _MOTOR = Z["x"], Z["motor_cmd"], Z["rate_err"], Z["motor_n"]
 _RATIO, _ESTOP, _CRASHED = Z.index("sp_ratio"), Z.index("estop"), Z.index("crashed")
@@ -58,20 +62,25 @@ class FirmwareLog:
             self.batteries[i] = battery.step(self.batteries[i], thrust, dt_s, params)
         return battery.reading(self.batteries[i], thrust, params)
 
-    def values(self, z: np.ndarray, i: int, t_s: float) -> dict[str, float]:
-        """The log values of vehicle ``i`` from its Z row ``z`` at plant time ``t_s``."""
+    def values(
+        self, z: np.ndarray, i: int, t_s: float, h: np.ndarray | None = None
+    ) -> dict[str, float]:
+        """The log values of vehicle ``i`` from its Z row ``z`` (and its H row ``h``, the
+        onboard estimate: None for the true yaw) at plant time ``t_s``."""
         x = z[_X]
-        p, v, q, w = x[0:3], x[3:6], x[6:10], x[10:13]
+        p, v, q_true, w = x[0:3], x[3:6], x[6:10], x[10:13]
+        true_yaw = yaw_of(q_true)
+        yaw = true_yaw if h is None else yaw_estimate(h, true_yaw)
+        q = quat_multiply_np(quat_from_yaw_np(yaw - true_yaw), q_true)
         dt = t_s - self._t[i]
         power = self.battery_reading(z, i, dt if dt > 0.0 else 0.0)
         accel = (v - self._v[i]) / dt if dt > 1e-6 else np.zeros(3)
         self._v[i], self._t[i] = v, t_s
-        r = rotation_np(q)
+        r = rotation_np(q_true)
         acc = r.T @ (accel + np.array([0.0, 0.0, self.gravity])) / self.gravity
         qx, qy, qz, qw = q
         roll = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
         pitch = math.asin(min(max(2 * (qw * qy - qz * qx), -1.0), 1.0))
-        yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
         m1, m2, m3, m4 = z[_CMD] / self.firmware.thrust_max_per_motor_n * COUNTS_FULL_SCALE
         rate_des = z[_ERR] + w
         locked, crashed = bool(z[_ESTOP]), bool(z[_CRASHED])
@@ -87,7 +96,7 @@ class FirmwareLog:
             "stateEstimate.x": p[0], "stateEstimate.y": p[1], "stateEstimate.z": p[2],
             "stateEstimate.vx": v[0], "stateEstimate.vy": v[1], "stateEstimate.vz": v[2],
             "stateEstimate.qx": qx, "stateEstimate.qy": qy, "stateEstimate.qz": qz,
-            "stateEstimate.qw": qw,
+            "stateEstimate.qw": qw, "stateEstimate.yaw": deg(yaw),
             "controller.cmd_thrust": (m1 + m2 + m3 + m4) / 4.0,
             "controller.cmd_roll": (m3 + m4 - m1 - m2) / 2.0,
             "controller.cmd_pitch": (m1 + m4 - m2 - m3) / 2.0,

@@ -33,10 +33,11 @@ import numpy as np
 from models.plant import firmware_wire as wire
 from models.plant.events import PlantEvent
 from models.plant.firmware import receive_rpyt
-from models.plant.firmware_hl import HighLevelCommander
+from models.plant.firmware_hl import HighLevelCommander, yaw_of
 from models.plant.firmware_toc import ANGLE, KALMAN, PARAM_ID
 from models.plant.layout import U, Z
 from models.plant.settings import FirmwareSettings
+from models.state import QUAT
 
 Packet = Any
 """A CrtpPacket, a legacy-setpoint payload (bytes), or an object bytes() converts to one."""
@@ -45,6 +46,7 @@ _U_PACKET = slice(U["fresh"].start, U["ratio"].stop)  # fresh, rates (3), ratio 
 _U_WARNED = U.index("lock_warned")
 _Z_LOCKED, _Z_ESTOP, _Z_ES_WD = Z.index("locked"), Z.index("estop"), Z.index("es_wd")
 _Z_ANGLE = Z["angle_mode"]
+_X = Z["x"]
 _STAB_AXES = {"flightmode.stabModeRoll": 0, "flightmode.stabModePitch": 1}
 
 
@@ -105,7 +107,7 @@ class FirmwarePackets:
     def _high_level(self, name, got: wire.Decoded, z_row, h_row, t_s) -> list[PlantEvent]:
         hl = self.high_level
         if isinstance(got, wire.ExtPose):
-            hl.pose(h_row, got.position_m, t_s)
+            hl.pose(h_row, got.position_m, t_s, got.quaternion_xyzw, yaw_of(z_row[_X][QUAT]))
             return []
         if isinstance(got, wire.NotifySetpointStop):
             hl.notify_setpoint_stop(h_row)
@@ -151,7 +153,7 @@ class FirmwarePackets:
             mode = "angle" if angle else "rate"
             return [PlantEvent(t_s, name, "param_set", f"{write.name} = {write.value:g} ({mode})")]
         if write.name == "stabilizer.estimator":
-            self.high_level.select_estimator(h_row, write.value)
+            self.high_level.select_estimator(h_row, write.value, yaw_of(z_row[_X][QUAT]))
             kind = "Kalman: fuses external poses" if int(write.value) == KALMAN else "no poses"
             return [PlantEvent(t_s, name, "param_set", f"{write.name} = {write.value:g} ({kind})")]
         if write.name == "stabilizer.stop" and write.value:

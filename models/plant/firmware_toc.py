@@ -141,7 +141,7 @@ LOGS: tuple[Variable, ...] = (
     *_group("gyro", "float", "x y z"),
     *_group("acc", "float", "x y z"),
     *_group("stabilizer", "float", "roll pitch yaw thrust"),
-    *_group("stateEstimate", "float", "x y z vx vy vz qx qy qz qw"),
+    *_group("stateEstimate", "float", "x y z vx vy vz qx qy qz qw yaw"),
     *_group("controller", "float", "cmd_thrust cmd_roll cmd_pitch cmd_yaw"),
     *_group("controller", "float", "rollRate pitchRate yawRate"),
     *_group("supervisor", "uint16_t", "info"),

@@ -92,6 +92,7 @@ H = Layout(
     ("integral", 3),  # the position controller's velocity-error integrals [m, world]
     ("pose", 3),  # the newest external position [m, world]
     ("pose_t", 1),  # plant time it arrived [s]; nan: none yet
+    ("yaw_offset", 1),  # the onboard yaw estimate minus the true yaw [rad]
 )
 
 GUST_CHANNELS = 3  # per ordered pair: axial factor, lateral x, lateral y (unit variance);

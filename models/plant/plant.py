@@ -30,6 +30,7 @@ from models.plant.events import PlantEvent, collision_events, state_change_event
 from models.plant.firmware import COUNTS_FULL_SCALE, hover_ratio
 from models.plant.firmware_hl import RATE_HZ as HL_RATE_HZ
 from models.plant.firmware_hl import boot_row as boot_hl_row
+from models.plant.firmware_hl import yaw_of
 from models.plant.firmware_packets import FirmwarePackets, Packet, boot_firmware_row
 from models.plant.firmware_toc import rate_mode_params
 from models.plant.interactions import CompiledInteraction, InteractionModel
@@ -208,8 +209,8 @@ class Plant:
         data = np.zeros(segments(n)["all"].stop)
         data[segments(n)["z"]] = z.ravel()
         h = data[segments(n)["hl"]].reshape(n, H.width)
-        for row in h:
-            boot_hl_row(row, params["stabilizer.estimator"])
+        for row, zi in zip(h, z, strict=True):
+            boot_hl_row(row, params["stabilizer.estimator"], yaw_of(zi[Z["x"]][QUAT]))
         return PlantState(0, 0.0, n, frozen(data), rng.bit_generator.state, frozenset())
 
     def true_states(self, state: PlantState) -> np.ndarray:

@@ -3,10 +3,11 @@
 :class:`MocapSensor` takes frames at ``rate_hz`` (frame k at t = k / rate_hz) of every body:
 position with Gaussian noise (m, per axis), attitude with a Gaussian rotation-vector error
 (rad, per axis, body frame), each body missing from a frame with the dropout (occlusion)
-probability, like libmotioncapture's ``rigidBodies``. A frame becomes available to the ground
-station ``latency_s`` after its measurement time. Velocity is not measured: the ground station
-differentiates positions (groundstation.loop.estimator, the one estimator of the mocap process
-and the simulator).
+probability, like libmotioncapture's ``rigidBodies``; a ``misaligned`` body's attitude is
+turned 90 deg about its own z (a rigid body defined with the wrong forward). A frame becomes
+available to the ground station ``latency_s`` after its measurement time. Velocity is not
+measured: the ground station differentiates positions (groundstation.loop.estimator, the one
+estimator of the mocap process and the simulator).
 """
 
 from __future__ import annotations
@@ -19,6 +20,9 @@ import numpy as np
 from models.plant.settings import MocapSettings
 from models.rotation import quat_from_rotvec_np, quat_multiply_np
 from models.state import POS, QUAT
+
+_QUARTER_TURN_Z = np.array([0.0, 0.0, np.sqrt(0.5), np.sqrt(0.5)])
+"""A body frame turned +90 deg about its z axis (xyzw): x along the vehicle's left."""
 
 
 @dataclass(frozen=True)
@@ -59,10 +63,23 @@ class MocapState:
 class MocapSensor:
     """Frames of the bodies ``names`` (in the order of the true-state rows given to capture)."""
 
-    def __init__(self, settings: MocapSettings, names: Sequence[str], seed: int = 0) -> None:
+    def __init__(
+        self,
+        settings: MocapSettings,
+        names: Sequence[str],
+        seed: int = 0,
+        misaligned: Sequence[str] | None = None,
+    ) -> None:
+        """``misaligned``: the bodies of ``names`` defined 90 deg off the vehicle's forward
+        (default: ``settings.misaligned``, for ``names`` that are vehicle names)."""
         self.settings = settings
         self.names = tuple(names)
         self.seed = seed
+        turned = set(settings.misaligned if misaligned is None else misaligned)
+        unknown = turned - set(self.names)
+        if unknown:
+            raise ValueError(f"misaligned bodies {sorted(unknown)} are not among {self.names}")
+        self._turn = np.array([n in turned for n in self.names])
         self._rng = np.random.Generator(np.random.PCG64(0))
 
     def initial_state(self) -> MocapState:
@@ -91,6 +108,8 @@ class MocapSensor:
             pos = truth[:, POS] + s.position_noise_m * rng.standard_normal((n, 3))
             error = quat_from_rotvec_np(s.attitude_noise_rad * rng.standard_normal((n, 3)))
             quat = quat_multiply_np(truth[:, QUAT], error)
+            if self._turn.any():
+                quat[self._turn] = quat_multiply_np(quat[self._turn], _QUARTER_TURN_Z)
             seen = rng.random(n) >= s.dropout_probability
             bodies = tuple(
                 MocapBody(name, tuple(pos[i].tolist()), tuple(quat[i].tolist()))

@@ -284,7 +284,9 @@ class EventSettings:
 
 @dataclass(frozen=True)
 class MocapSettings:
-    """Motion capture: frame rate, noise (standard deviations), latency and occlusion."""
+    """Motion capture: frame rate, noise (standard deviations), latency and occlusion; the
+    vehicles named in ``misaligned`` are reported with their attitude turned by 90 deg about
+    their body z (a rigid body whose x axis is the Crazyflie's left, not its forward)."""
 
     rate_hz: float = bounded(120.0, gt=0.0, le=2000.0)
     position_noise_m: float = bounded(0.0002, ge=0.0)
@@ -292,6 +294,10 @@ class MocapSettings:
     latency_s: float = bounded(0.008, ge=0.0, le=1.0)
     dropout_probability: float = bounded(0.0, ge=0.0, le=1.0)
     velocity_cutoff_hz: float = bounded(20.0, gt=0.0, doc="ground-side velocity filter")
+    misaligned: tuple[str, ...] = bounded(
+        (), doc="vehicles whose rigid body is defined with its x axis 90 deg (about body z) "
+        "off the Crazyflie's forward: the dry-run of a wrongly defined body"
+    )
 
 
 @dataclass(frozen=True)

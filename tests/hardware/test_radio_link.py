@@ -8,6 +8,7 @@ the link counters. No thrust is ever commanded: the vehicle stays armed-at-zero 
 emergency-stop watchdog is not armed, so it is not locked afterwards).
 """
 
+import math
 import os
 import time
 
@@ -52,3 +53,4 @@ def test_streams_zero_thrust_for_two_seconds_and_reads_the_battery(link):
     assert stats.setpoints > 100
     assert stats.acked > 0 and stats.sent >= stats.acked + stats.lost
     assert 3.0 < stats.battery_v < 4.4
+    assert -math.pi <= stats.onboard_yaw_rad <= math.pi, "stateEstimate.yaw read at connection"

@@ -7,6 +7,7 @@ import os
 import signal
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,6 +25,7 @@ from tests.processes.helpers import (
 )
 
 pytestmark = pytest.mark.slow
+CONFIGS = Path(__file__).parent / "configs"
 
 GARBAGE = [
     b"state/cf1 \x00\x01not msgpack",
@@ -206,3 +208,30 @@ def test_a_lost_controller_can_hand_its_vehicle_to_the_firmwares_high_level_comm
     assert "high_level_refused" not in plant and "emergency_stop" not in plant
     assert_landed_apart(report, killed["t_s"])
     assert worst_impact_speed(report) < 1.0
+
+
+def test_a_rigid_body_defined_off_the_vehicles_forward_is_refused_before_arming(fly, tmp_path):
+    """cf1's rigid body is defined with its x axis along the vehicle's left (the mock mocap's
+    ``misaligned``): its link reads cf1's onboard yaw (0: the heading at power-on) before it
+    sends any pose, the mocap says 90 deg, and the launcher refuses to arm, naming cf1 alone;
+    nothing flies (the test interrupts the launcher once it has refused)."""
+    text = (CONFIGS / "kill_istack.toml").read_text()
+    config = tmp_path / "misaligned.toml"
+    config.write_text(text + '\n[plant.mocap]\nmisaligned = ["cf1"]\n')
+    said = []
+
+    def say(line):
+        said.append(line)
+        if line.startswith("refusing to arm"):
+            os.kill(os.getpid(), signal.SIGINT)
+
+    report, launcher = fly(config, say=say)
+    refused = [line for line in said if line.startswith("refusing to arm")]
+    assert refused, said
+    assert "cf1: mocap yaw 90 deg but onboard yaw 0 deg" in refused[0], refused[0]
+    assert "cf3" not in refused[0]
+    assert "arm" not in [t.target for t in report.phases]
+    log = read_flight_log(report.run_dir)
+    for v in ("cf1", "cf3"):
+        _, commands = log.commands(v)
+        assert not np.any(commands[:, 0] > 0.0), f"{v} was sent thrust"

@@ -83,7 +83,7 @@ def test_graph_names_every_process_once():
     names = [s.name for s in process_graph(CFG)]
     assert names[0] == "bus" and len(names) == len(set(names))
     assert {"plant", "mocap", "supervisor", "ctl-radio_a", "link-radio_a", "ctl-radio_b",
-            "link-radio_b", "link-radio_a-standby", "bus-standby",
+            "link-radio_b", "link-radio_a-standby", "bus-standby", "mocap-standby",
             "viewer"} <= set(names)  # fmt: skip
     assert not any(n.startswith("ctl-cf") for n in names), "one controller process per radio"
     off = replace(CFG, viewer=replace(CFG.viewer, mode="off"))
@@ -92,6 +92,7 @@ def test_graph_names_every_process_once():
     assert "bus" not in watched and "supervisor" not in watched and watched["launcher"]
     assert watched["viewer"] is False and watched["ctl-radio_a"] is True
     assert watched["link-radio_a-standby"] is False and watched["bus-standby"] is False
+    assert watched["mocap-standby"] is False
     no_standbys = [s.name for s in process_graph(CFG, standby=False)]
     assert not [n for n in no_standbys if "standby" in n]
 
@@ -111,10 +112,10 @@ def test_a_restarted_process_comes_back_as_the_standby_only_when_it_has_one(tmp_
         return kids, specs
 
     kids, specs = children(standby=True)
-    for name in ("bus", "link-radio_a"):
+    for name in ("bus", "mocap", "link-radio_a"):
         args = kids._args(specs[name], resume=True)
         assert args.standby and not args.resume, name
-    assert kids._args(specs["mocap"], resume=True).resume
+    assert kids._args(specs["plant"], resume=True).resume
     assert not kids._args(specs["bus"], resume=False).standby, "the first start is the active"
     kids, specs = children(standby=False)
     args = kids._args(specs["link-radio_a"], resume=True)

@@ -2,6 +2,7 @@
 against emulated Crazyflies; what the emulated firmware receives is decoded with the
 firmware's own decoder (models.plant.firmware_wire)."""
 
+import math
 import struct
 import threading
 import time
@@ -229,3 +230,23 @@ def test_stats_count_the_transactions_and_read_the_battery(connected):
     assert stats.ack_ratio == 1.0 and stats.failed == ""
     assert link.firmware("cf1").release == FW.release
     assert link.firmware("cf1").protocol_version == FW.crtp_protocol_version
+
+
+def test_the_onboard_yaw_is_read_at_connection_before_any_pose(tmp_path):
+    """The health log block's first sample, taken before the first external pose, gives
+    the yaw the vehicle counted since power-on; later samples (the estimate has taken the
+    poses' yaw by then) do not replace it."""
+    link, fake, _ = open_link(tmp_path)
+    yaw = {"cf1": 30.0, "cf2": -100.0}
+    for name, em in fake.emulators.items():
+        em.telemetry = lambda n=name: {"stateEstimate.yaw": yaw[n]}
+    link.connect(20.0)
+    try:
+        assert link.stats("cf1").onboard_yaw_rad == pytest.approx(math.radians(30.0), abs=1e-6)
+        assert link.stats("cf2").onboard_yaw_rad == pytest.approx(math.radians(-100.0), abs=1e-6)
+        yaw["cf1"] = 120.0
+        link.send_extpose("cf1", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+        time.sleep(0.3)  # a few more health samples
+        assert link.stats("cf1").onboard_yaw_rad == pytest.approx(math.radians(30.0), abs=1e-6)
+    finally:
+        link.close()

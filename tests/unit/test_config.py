@@ -195,6 +195,7 @@ BAD_FILES = {
     "curve_key_missing": ("bus.curve.server_public_key_file", "not found"),
     "plant_unknown_key": ("plant.wind_speed", "unknown key"),
     "switched_off_unknown": ("plant.radio.switched_off", "'cf9' is not a vehicle"),
+    "misaligned_unknown": ("plant.mocap.misaligned", "'cf9' is not a vehicle"),
     "logging_dir_under_file": ("logging.directory", "is a file, not a directory"),
     "ipc_dir_too_long": ("bus.ipc_dir", "over the 107-byte limit"),
     "vehicle_name_5000_chars": ("vehicles.cf" + "1" * 30 + "...", "at most 32"),

@@ -14,9 +14,13 @@ import pytest
 
 from models.plant import firmware_wire as wire
 from models.plant.firmware_hl import rest_to_rest
+from models.plant.firmware_log import FirmwareLog
 from models.plant.firmware_toc import PARAM_ID, rate_mode_params
 from models.plant.layout import Z
-from tests.unit.test_firmware_model import WEIGHT, fly, hover_payload, plant_of
+from models.plant.plant import Plant
+from models.plant.settings import PlantSettings
+from models.plant.vehicle import VehicleSpec
+from tests.unit.test_firmware_model import VP, WEIGHT, fly, hover_payload, plant_of
 
 NOTIFY = wire.CrtpPacket(7, 1, struct.pack("<BI", 0, 0))
 PERIOD_S = 0.005  # the test's radio: a packet every 5 ms
@@ -198,3 +202,32 @@ def test_the_commander_state_travels_in_the_plant_state(plant):
     plant.initial_state()  # a boot of another run in between changes nothing
     b, _, _ = fly_poses(plant, branch, 0.5)
     assert np.array_equal(a.data, b.data), "stepping from a state is deterministic"
+
+
+def test_the_onboard_yaw_counts_from_power_on_until_a_pose_brings_the_mocap_yaw():
+    """The estimators count yaw from the heading at power-on (kalman.initialYaw = 0): a
+    vehicle standing at 30 deg logs stateEstimate.yaw 0 until the Kalman filter fuses an
+    external pose, whose yaw it then takes; a pose from a rigid body defined 90 deg off the
+    vehicle's forward brings that error in with it (what the ground's pre-arm check reads
+    before it sends any pose)."""
+    settings = PlantSettings(backend="vm")
+    plant = Plant(settings, [VehicleSpec("cf1", VP, None, (0.0, 0.0, 0.0), math.radians(30.0))])
+    state = plant.initial_state(params=rate_mode_params())
+    log = FirmwareLog(1, settings.firmware)
+
+    def logged():
+        values = log.values(state.z[0], 0, state.t_s, state.hl[0])
+        return values["stateEstimate.yaw"], values["stabilizer.yaw"], values["stateEstimate.qz"]
+
+    yaw, stab_yaw, qz = logged()
+    assert yaw == pytest.approx(0.0, abs=1e-9) and stab_yaw == pytest.approx(0.0, abs=1e-9)
+    assert qz == pytest.approx(0.0, abs=1e-9), "the logged quaternion agrees with the yaw"
+    assert log.values(state.z[0], 0, state.t_s)["stateEstimate.yaw"] == pytest.approx(30.0)
+    x = plant.true_state(state, "cf1")
+    wrong = np.array([0.0, 0.0, math.sin(math.radians(60.0)), math.cos(math.radians(60.0))])
+    pose = wire.CrtpPacket(6, 1, struct.pack("<Bfffffff", 8, *x[0:3], *wrong))  # yaw 120 deg
+    state, _ = plant.step(state, {"cf1": [pose]}, state.t_s + 0.005)
+    assert logged()[0] == pytest.approx(120.0, abs=1e-3)
+    kalman_again = wire.CrtpPacket(2, 2, struct.pack("<HB", PARAM_ID["stabilizer.estimator"], 1))
+    state, _ = plant.step(state, {"cf1": [kalman_again]}, state.t_s + 0.005)
+    assert logged()[0] == pytest.approx(0.0, abs=1e-3), "a new estimator starts from 0"

@@ -173,3 +173,22 @@ def test_channel_streams_are_seeded_and_independent():
 
     assert losses(1, 0) == losses(1, 0)
     assert losses(1, 0) != losses(1, 1) and losses(1, 0) != losses(2, 0)
+
+
+def test_a_misaligned_body_is_reported_turned_90_degrees_about_its_own_z():
+    """STILL stands at yaw 0.4 rad; a body defined with its x axis along the vehicle's left
+    reads yaw 0.4 + pi/2, at the same position; the other body is untouched; a name that is
+    no body is refused."""
+    settings = MocapSettings(attitude_noise_rad=0.0, position_noise_m=0.0, misaligned=("cf2",))
+    frame = capture_many(settings, 0.01)[0]
+    bodies = {b.name: b for b in frame.bodies}
+
+    def yaw(q):
+        qx, qy, qz, qw = q
+        return math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+
+    assert yaw(bodies["cf1"].quaternion_xyzw) == pytest.approx(0.4)
+    assert yaw(bodies["cf2"].quaternion_xyzw) == pytest.approx(0.4 + math.pi / 2)
+    assert bodies["cf2"].position_m == bodies["cf1"].position_m
+    with pytest.raises(ValueError, match="cf9"):
+        MocapSensor(MocapSettings(misaligned=("cf9",)), ["cf1"])

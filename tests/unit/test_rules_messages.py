@@ -60,10 +60,11 @@ def link(**kw):
 def test_link_stats_new_fields_default_to_unknown_and_are_checked():
     old = link()
     assert math.isnan(old.ack_ratio) and math.isnan(old.battery_v) and math.isnan(old.thrust_n)
-    new = link(ack_ratio=0.9, battery_v=3.9, thrust_n=0.33)
+    assert math.isnan(old.onboard_yaw_rad)
+    new = link(ack_ratio=0.9, battery_v=3.9, thrust_n=0.33, onboard_yaw_rad=-0.2)
     assert codec.decode(codec.encode(new)) == new
     for field, bad in (("ack_ratio", 1.5), ("ack_ratio", -0.1), ("battery_v", -1.0),
-                       ("thrust_n", math.inf)):  # fmt: skip
+                       ("thrust_n", math.inf), ("onboard_yaw_rad", math.inf)):  # fmt: skip
         with pytest.raises(m.MessageError, match=field):
             dataclasses.replace(new, **{field: bad})
 
