@@ -58,15 +58,14 @@ def test_a_dead_supervisor_lands_everyone_on_the_failsafe(tmp_path):
 
 def test_a_dead_bus_is_taken_over_by_its_standby_and_nobody_is_cut_in_the_air(tmp_path):
     """The bus's hot standby binds the endpoints at once: the states reach the link processes
-    again within their blind window, so each vehicle lands guided (touchdown under 1.2 m/s)
-    instead of being cut when the window ends (a bus restarted from nothing took 0.94 s:
-    the bottom vehicle fell at 3.3-4 m/s)."""
+    again well within their blind window (often before a guard even counts them stale), so
+    each vehicle lands (touchdown under 1.2 m/s) instead of being cut when the window ends
+    (a bus restarted from nothing took 0.94 s: the bottom vehicle fell at 3.3-4 m/s)."""
     out = run_fault(FAULTS["kill_bus"], tmp_path)
     assert not out.completed
     assert_safe(out)
     assert ("launcher", "process_restart") in kinds(out)
     assert ("bus-standby", "standby_took_over") in kinds(out), kinds(out)
-    assert "blind descent" in details(out, "link_failsafe")
     assert "no state for" not in details(out, "link_failsafe"), details(out, "link_failsafe")
     assert out.worst_impact_m_s < 1.2, out.worst_impact_m_s
 

@@ -153,17 +153,21 @@ def test_killing_a_controller_process_hands_its_vehicles_to_the_link_process(fly
     assert worst_impact_speed(report) < 1.0
 
 
-def test_killing_mocap_descends_blind_then_lands(fly):
+def test_killing_mocap_hands_the_motion_capture_to_its_standby_and_lands(fly):
+    """The mocap process's hot standby opens the source at once (the mock's frames over the
+    bus); the states stop for less than the link guards' blind window, so nobody is cut when
+    it ends (a mocap process restarted from nothing took 0.4-1.9 s, and the bottom vehicle
+    fell): everyone lands, nobody climbs, nobody close to another."""
     killed, on_phase = kill_in_hold("mocap")
     report, launcher = fly("kill_istack.toml", on_phase=on_phase)
     assert "mocap" in report.aborted
-    # Without states the link processes fly a blind descent (level, just under the hover
-    # thrust) for the restart window; mocap comes back and each link process lands its
-    # vehicles itself: everyone on the floor, nobody climbs, nobody close to another.
     assert_landed_apart(report, killed["t_s"])
     log = read_flight_log(report.run_dir)
-    status = {v: set(log.command_status(v).tolist()) for v in log.vehicles()}
-    assert all("failsafe" in s for s in status.values()), status
+    events = log.events()
+    assert any(e.kind == "standby_took_over" and e.source == "mocap-standby" for e in events)
+    cuts = [e.detail for e in events if e.kind == "link_failsafe" and "no state for" in e.detail]
+    assert not cuts, cuts
+    assert worst_impact_speed(report) < 1.2
 
 
 def test_ctrl_c_lands_then_stops_every_child_in_bounded_time(fly):
