@@ -23,7 +23,7 @@ import numpy as np
 import zmq
 
 from groundstation import codec, compose
-from groundstation.bus.zmq_bus import private_endpoint
+from groundstation.bus.zmq_bus import RECONNECT_IVL_MS, private_endpoint
 from groundstation.control.reference import ReferenceTable
 from groundstation.control.warmup import warm_solve_p95
 from groundstation.loop.radio_loop import RadioLoop
@@ -102,6 +102,7 @@ def main(ctx: ProcessContext) -> None:
     link = ctx.bus.context.socket(zmq.PUSH)
     link.setsockopt(zmq.CONFLATE, 1)
     link.linger = 0
+    link.reconnect_ivl = RECONNECT_IVL_MS  # a link process's standby binds it at once
     link.connect(link_endpoint(ctx, radio))
     ctx.log.flush_every_s = LOG_FLUSH_S
     ctx.ready()
