@@ -81,6 +81,10 @@ the same draw as this long a flight would make with the stock pack [s] (the tigh
 bottom vehicle, at 1.6 x its hover thrust, reaches the critical 3.7 V in a few minutes)."""
 
 
+SETTLE_MAX_S = 600.0
+"""The longest hover a trajectory table allows, in the slots and at the end [s]."""
+
+
 def long_config(path: Path, out: Path, seconds: float) -> Path:
     """``path``'s setup with a hold and a slow 2 m traverse making it about ``seconds`` long;
     beyond BATTERY_FLIGHT_S the plant's battery capacity grows with the flight."""
@@ -89,10 +93,11 @@ def long_config(path: Path, out: Path, seconds: float) -> Path:
     scale = max(seconds / BATTERY_FLIGHT_S, 1.0)
     firmware = dataclasses.replace(fw, battery_capacity_ah=fw.battery_capacity_ah * scale)
     cfg = dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, firmware=firmware))
-    hold = max(seconds / 2.0 - 10.0, 1.0)
-    speed = 2.0 / max(seconds / 2.0, 1.0)
+    hold = min(max(seconds / 2.0 - 10.0, 1.0), SETTLE_MAX_S)
+    end_hold = min(max(seconds - 2.0 * hold - 20.0, 0.0) / 2.0, SETTLE_MAX_S)
+    speed = 2.0 / max(seconds - hold - end_hold - 10.0, 1.0)
     traj = dataclasses.replace(cfg.trajectory, settle_s=hold, traverse_m=(2.0, 0.0, 0.0),
-                               speed_m_s=speed)  # fmt: skip
+                               speed_m_s=speed, hold_end_s=end_hold)  # fmt: skip
     fence = dataclasses.replace(cfg.supervisor.geofence,
                                 max_m=(max(cfg.supervisor.geofence.max_m[0], 3.5),
                                        *cfg.supervisor.geofence.max_m[1:]))  # fmt: skip

@@ -4,9 +4,9 @@ With ``[bus.curve]`` in the config it is the CURVE server (it needs the server s
 and admits only clients holding the client key.
 
 A hot standby (``bus-standby``, groundstation.processes.standby) waits beside it, fully
-started, on the bus's lock: when the active bus dies it binds the endpoints within a lock
-poll, and every client reconnects within ``RECONNECT_IVL_MS`` (groundstation.bus.zmq_bus),
-while the launcher starts a new standby. A bus started again from nothing takes about
+started, blocked on the bus's lock: when the active bus dies it binds the endpoints at once,
+and every client reconnects within ``RECONNECT_IVL_MS`` (groundstation.bus.zmq_bus), while
+the launcher starts a new standby. A bus started again from nothing takes about
 0.5 s to import and load its config, and the states reached the link processes again
 0.94 s after a kill: past their 0.6 s blind window, so the bottom vehicle of a stack was cut.
 """

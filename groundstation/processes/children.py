@@ -85,7 +85,7 @@ class Children:
             os.close(fd)
 
     def _args(self, spec: ProcessSpec, resume: bool) -> ProcessArgs:
-        """A restarted process that has a hot standby (a link process, the bus) comes back
+        """A restarted process that has a hot standby (a link process, the bus, mocap) comes back
         as the new standby (the old standby has taken over by then); anything else
         restarted resumes the flight, a link process without a standby too."""
         args = self.args_of(spec)
