@@ -6,8 +6,8 @@
    the link), the reaction (a new mocap frame's arrival -> the first command from it handed
    to the link) and the frame age when used (reported, not a target).
 2. ``--long-s``: one long flight of the same setup (a long hold and a slow traverse), with
-   each process's resident memory sampled at the start of the hold and the end of the flight
-   (growth in MiB).
+   each process's resident memory sampled every MEMORY_PERIOD_S from the start of the hold
+   to the end of the flight, landed or aborted (growth and peak in MiB).
 3. A sweep at 200 Hz: N = 1..--max-vehicles vehicles 0.6 m apart on a line (no downwash),
    ``--per-radio`` vehicles per radio (a controller process and a link process each): the
    largest N within the bounds.
@@ -115,15 +115,38 @@ def rss_mib(pid: int) -> float:
     return float("nan")
 
 
+MEMORY_PERIOD_S = 30.0
+"""How often the long flight samples each process's resident memory [s]."""
+
+
 def fly(config: Path, root: Path, realtime: bool, sample_memory: bool = False) -> dict:
-    memory: dict[str, dict[str, float]] = {}
+    """One flight's figures; with ``sample_memory`` each process's resident memory from the
+    formation hold on, every MEMORY_PERIOD_S until the flight ends (landed or aborted)."""
+    samples: list[tuple[float, dict[str, float]]] = []
+    holding = threading.Event()
+    stop = threading.Event()
 
     def on_phase(phase, launcher):
-        if sample_memory and phase in ("formation_hold", "land"):
-            memory[phase] = {n: rss_mib(c.popen.pid) for n, c in launcher.children.items()}
+        if phase == "formation_hold":
+            holding.set()
+
+    def sample(launcher):
+        holding.wait()
+        while True:
+            alive = {n: c for n, c in launcher.children.items() if c.popen.poll() is None}
+            samples.append((time.monotonic(), {n: rss_mib(c.popen.pid) for n, c in alive.items()}))
+            if stop.wait(MEMORY_PERIOD_S):
+                return
 
     launcher = Launcher(LaunchOptions(config, root, "off", realtime=realtime, on_phase=on_phase))
-    report = launcher.run()
+    sampler = threading.Thread(target=sample, args=(launcher,), daemon=True)
+    if sample_memory:
+        sampler.start()
+    try:
+        report = launcher.run()
+    finally:
+        stop.set()
+        holding.set()
     rates = {v: launcher.config.radios[launcher.config.radio_of(v)].command_rate_hz
              for v in launcher.config.vehicle_names}  # fmt: skip
     out = {"completed": report.completed, "aborted": report.aborted, "cpu_s": report.cpu_s,
@@ -138,10 +161,12 @@ def fly(config: Path, root: Path, realtime: bool, sample_memory: bool = False) -
             "age_p50_ms": s.latency_p50_ms, "age_p99_ms": s.latency_p99_ms,
             "compute_p99_ms": s.compute_p99_ms, "rmse_m": s.rmse_m, "z_max_m": s.z_max_m,
         }  # fmt: skip
-    if memory.get("formation_hold") and memory.get("land"):
-        a, b = memory["formation_hold"], memory["land"]
+    if len(samples) >= 2:
+        (t0, a), (t1, b) = samples[0], samples[-1]
         out["rss_growth_mib"] = {n: b[n] - a[n] for n in a if n in b}
         out["rss_mib"] = b
+        out["rss_window_s"] = t1 - t0
+        out["rss_peak_mib"] = {n: max(m.get(n, 0.0) for _, m in samples) for n in a}
     return out
 
 
@@ -177,9 +202,11 @@ def table(title: str, fig: dict) -> None:
         print("CPU s: " + ", ".join(f"{n} {c:.1f}" for n, c in fig["cpu_s"].items()))
     if fig.get("rss_growth_mib"):
         print(
-            "RSS growth MiB (hold start -> landing): "
+            f"RSS growth MiB over {fig['rss_window_s']:.0f} s (hold start -> the flight's end): "
             + ", ".join(f"{n} {g:+.1f}" for n, g in fig["rss_growth_mib"].items())
         )
+        print("RSS MiB at the end: "
+              + ", ".join(f"{n} {m:.0f}" for n, m in fig["rss_mib"].items()))  # fmt: skip
 
 
 def load_sampler(stop: threading.Event, out: list) -> None:
