@@ -21,6 +21,7 @@ same flight in the supervised simulation with the fault injected at its edge
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import signal
@@ -53,7 +54,8 @@ def pause(name: str, seconds: float) -> Callable[[Launcher], None]:
     def run(launcher: Launcher) -> None:
         launcher.kill(name, signal.SIGSTOP)
         time.sleep(seconds)
-        launcher.kill(name, signal.SIGCONT)
+        with contextlib.suppress(ProcessLookupError):  # its standby may have killed it
+            launcher.kill(name, signal.SIGCONT)
 
     return run
 
@@ -115,7 +117,12 @@ FAULTS: dict[str, Fault] = {
         Fault("stop_controller_1s", "SIGSTOP of the bottom vehicle's controller for 1 s",
               pause("ctl-radio_b", 1.0), False),
         Fault("mocap_dropout_0.2s", "mocap dropout 0.2 s (SIGSTOP)", pause("mocap", 0.2), False),
-        Fault("mocap_dropout_2s", "mocap dropout 2 s (SIGSTOP)", pause("mocap", 2.0), False),
+        Fault("stop_mocap_2s", "mocap hung 2 s (SIGSTOP): its standby kills it",
+              pause("mocap", 2.0), False),
+        Fault("stop_bus_2s", "bus hung 2 s (SIGSTOP): its standby kills it", pause("bus", 2.0),
+              False),
+        Fault("stop_link_2s", "the bottom vehicle's link process hung 2 s (SIGSTOP)",
+              pause("link-radio_b", 2.0), False),
         Fault("kill_link", "the bottom vehicle's link process SIGKILL", kill("link-radio_b"),
               False),
         Fault("kill_controller", "the top vehicle's controller SIGKILL", kill("ctl-radio_a"),

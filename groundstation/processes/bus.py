@@ -34,6 +34,7 @@ def main(ctx: ProcessContext) -> None:
             time.sleep(0.05)
             ctx.heartbeat()
     finally:
+        lock.loop_ended()
         forwarder.stop()
         lock.close()
 

@@ -116,6 +116,7 @@ class ProcessContext:
         self.stopping = False
         self._last_beat = -1e9
         self._reported_drops = 0
+        self.liveness = None  # the held lock's stamp (groundstation.processes.standby)
         signal.signal(signal.SIGTERM, self._stop)
         if args.parent_pid is None:
             signal.signal(signal.SIGINT, self._stop)
@@ -141,7 +142,11 @@ class ProcessContext:
         self.heartbeat("ready", force=True)
 
     def heartbeat(self, state: str | None = None, force: bool = False) -> None:
-        """Publish a Heartbeat if HEARTBEAT_PERIOD_S passed (or ``force``/state change)."""
+        """Publish a Heartbeat if HEARTBEAT_PERIOD_S passed (or ``force``/state change). A
+        process holding a standby's lock passes its stamp on every call once it is ready:
+        its loops call this on every pass."""
+        if self.liveness is not None and self.state != "starting":
+            self.liveness.touch()
         now = self.clock.now()
         changed = state is not None and state != self.state
         if state is not None:

@@ -152,6 +152,7 @@ def main(ctx: ProcessContext) -> None:
                 _stats(ctx, link, radio, vehicles, now, sender.thrust_n)
             ctx.heartbeat()
     finally:
+        lock.loop_ended()
         sender.last_stop(vehicles)
         link.close()
         pull.disable_monitor()

@@ -157,6 +157,7 @@ def main(ctx: ProcessContext) -> None:
                     )
                 )
     finally:
+        lock.loop_ended()
         source.close()
         lock.close()
 

@@ -81,6 +81,28 @@ def test_a_short_mocap_dropout_lands_the_team_apart(tmp_path):
     out = run_fault(FAULTS["mocap_dropout_0.2s"], tmp_path)
     assert_safe(out)
     assert any(a.startswith(("supervisor", "link-")) for a in out.actions), out.actions
+    assert not details(out, "standby_killed_hung"), "0.2 s of silence is not a hang"
+
+
+@pytest.mark.parametrize("fault, standby", [
+    ("stop_mocap_2s", "mocap-standby"),
+    ("stop_bus_2s", "bus-standby"),
+    ("stop_link_2s", "link-radio_b-standby"),
+])  # fmt: skip
+def test_a_hung_critical_process_is_killed_by_its_standby_which_takes_over(
+    tmp_path, fault, standby
+):
+    """A stopped process keeps its lock: its standby sees its loop's stamp stop and its main
+    thread idle (not starved), kills it after about 0.3 s and takes over, within the link
+    guards' 0.6 s blind window: nobody is cut in the air, nobody is stopped by the firmware's
+    watchdog, and everyone lands."""
+    out = run_fault(FAULTS[fault], tmp_path)
+    assert_safe(out)
+    assert (standby, "standby_killed_hung") in kinds(out), kinds(out)
+    assert (standby, "standby_took_over") in kinds(out), kinds(out)
+    assert "no state for" not in details(out, "link_failsafe"), details(out, "link_failsafe")
+    assert not details(out, "emergency_stop"), details(out, "emergency_stop")
+    assert out.worst_impact_m_s < 1.2, out.worst_impact_m_s
 
 
 def test_the_plants_death_is_a_clear_abort_and_every_process_ends(tmp_path):
