@@ -7,8 +7,9 @@ loop at the radio's rate, and ``link-<radio>`` (no solver) owns the radio, the f
 must survive a controller crash and the emergency stop; the controller hands its commands to
 the link process on a socket of their own; beside each link process a hot standby waits to
 take its radio the moment it dies, beside the bus one to bind the bus's endpoints and beside
-the mocap process one to open the motion capture (groundstation.processes.standby). Then the
-viewer (unless ``viewer.mode = "off"``).
+the mocap process one to open the motion capture; each standby kills its active process
+when that hangs (groundstation.processes.standby). Then the viewer (unless
+``viewer.mode = "off"``).
 
 Scheduling (once a process is ready; before that it only has niceness ``REALTIME_NICE``,
 so that building controllers does not starve the machine): with ``--realtime`` every process
