@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import os
 import sys
 import tempfile
@@ -161,13 +162,28 @@ def fly(config: Path, root: Path, realtime: bool, sample_memory: bool = False) -
             "age_p50_ms": s.latency_p50_ms, "age_p99_ms": s.latency_p99_ms,
             "compute_p99_ms": s.compute_p99_ms, "rmse_m": s.rmse_m, "z_max_m": s.z_max_m,
         }  # fmt: skip
-    if len(samples) >= 2:
-        (t0, a), (t1, b) = samples[0], samples[-1]
-        out["rss_growth_mib"] = {n: b[n] - a[n] for n in a if n in b}
-        out["rss_mib"] = b
-        out["rss_window_s"] = t1 - t0
-        out["rss_peak_mib"] = {n: max(m.get(n, 0.0) for _, m in samples) for n in a}
+    out.update(memory_figures(samples))
     return out
+
+
+def memory_figures(samples: list[tuple[float, dict[str, float]]]) -> dict:
+    """Per process, from its first to its last sample alive (a sample taken while the
+    launcher stops its children holds fewer processes, or none): growth and last RSS [MiB],
+    the longest such window [s] and the peak."""
+    series: dict[str, list[tuple[float, float]]] = {}
+    for t, rss in samples:
+        for name, mib in rss.items():
+            if math.isfinite(mib):
+                series.setdefault(name, []).append((t, mib))
+    series = {n: s for n, s in series.items() if len(s) >= 2}
+    if not series:
+        return {}
+    return {
+        "rss_growth_mib": {n: s[-1][1] - s[0][1] for n, s in series.items()},
+        "rss_mib": {n: s[-1][1] for n, s in series.items()},
+        "rss_window_s": max(s[-1][0] - s[0][0] for s in series.values()),
+        "rss_peak_mib": {n: max(m for _, m in s) for n, s in series.items()},
+    }
 
 
 def within(fig: dict) -> bool:
