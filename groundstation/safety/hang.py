@@ -35,8 +35,8 @@ below the 2 ms a starved nice-19 thread gets (module docstring)."""
 
 @dataclass(frozen=True)
 class HangWatch:
-    """What the standby saw of the active process's main thread: its CPU time [ns] and the
-    flight-clock-free monotonic time [s] when the current quiet stretch began."""
+    """What the standby saw of the active process's main thread: its CPU time [ns] when the
+    current quiet stretch began, and when that was [s, CLOCK_MONOTONIC]."""
 
     cpu_ns: int | None = None
     quiet_since_s: float = math.inf
