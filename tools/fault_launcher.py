@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -56,8 +57,9 @@ def _in_hold(root: Path) -> Path | None:
 
 def run_launcher_kill(run_root: Path) -> Outcome:
     """Run the dry-run command, SIGKILL it in the hold, and measure what is left."""
-    root = Path(run_root) / LAUNCHER_KILL
-    root.mkdir(parents=True, exist_ok=True)
+    parent = Path(run_root) / LAUNCHER_KILL
+    parent.mkdir(parents=True, exist_ok=True)
+    root = Path(tempfile.mkdtemp(prefix="run-", dir=parent))  # the earlier runs' are in hold too
     cmd = [sys.executable, "-m", "groundstation", "dry-run", str(CONFIGS / CONFIG),
            "--run-root", str(root), "--viewer", "off"]  # fmt: skip
     with (root / "launcher.out").open("w") as out:
