@@ -20,13 +20,16 @@ Point-to-point moves are minimum-jerk quintics. Positions in the world frame [m]
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 PHASES = ("takeoff", "settle", "traverse", "hold", "land")
 # Peak speed and acceleration of a minimum-jerk move of length L over T: c L / T, c L / T^2.
 _MJ_SPEED, _MJ_ACCEL = 1.875, 5.7735
+
+
+HELD_S = 1e9  # [s] a ReferenceTable holds its end values this far before and after it
 
 
 class PlanError(ValueError):
@@ -209,48 +212,62 @@ def team_references(config) -> dict[str, VehicleReference]:
 
 @dataclass(frozen=True)
 class ReferenceTable:
-    """A reference tabulated on a fine grid and read by linear interpolation: the fast form
-    for control loops (the references are smooth, so at 1 ms the interpolation error is
-    below a micrometre)."""
+    """A reference tabulated for control loops and read by linear interpolation.
 
-    t0: float
-    dt: float
-    values: np.ndarray  # (n, 6) [p, v] on the grid
+    Sampled on a fine grid (``dt``: the references are smooth, so at 1 ms the interpolation
+    error is below a micrometre), then thinned: a grid point whose neighbours and itself lie
+    on one line (second difference under ``LINEAR_TOL`` in every column) adds nothing to the
+    interpolation and is dropped, except one every ``KNOT_EVERY_S``. The holds and the
+    cruise are straight lines, so a flight's table grows with its manoeuvres, not its
+    length (the tight I-stack with its hold stretched to 1 h, at 2 ms: 8113 knots, 0.4 MiB,
+    against 1.8 million grid points, 83 MiB). The grid is sampled ``CHUNK_S`` at a time, so
+    the whole grid never exists either (building it peaked at 347 MiB, now 14 MiB)."""
+
+    times: np.ndarray  # (k,) knot times [s], increasing, from 0
+    values: np.ndarray  # (k, 6) [p, v] at the knots [m, m/s, world]
+    _knots: np.ndarray = field(init=False, repr=False, compare=False)
+    _values: np.ndarray = field(init=False, repr=False, compare=False)
+    _slopes: np.ndarray = field(init=False, repr=False, compare=False)
+
+    LINEAR_TOL = 1e-12  # [m, m/s] per grid step squared: rounding, not curvature
+    KNOT_EVERY_S = 1.0  # bounds what sub-tolerance curvature could add up to: ~1e-7 m at 1 ms
+    CHUNK_S = 10.0
 
     @classmethod
     def of(
         cls, reference: VehicleReference, dt: float = 1e-3, margin_s: float = 2.0
     ) -> ReferenceTable:
-        grid = np.arange(0.0, reference.duration_s + margin_s, dt)
-        return cls(0.0, dt, reference.sample(grid))
+        n = np.arange(0.0, reference.duration_s + margin_s, dt).size  # the grid t_i = i dt
+        every = max(round(cls.KNOT_EVERY_S / dt), 1)
+        chunk = max(round(cls.CHUNK_S / dt), 1)
+        times, values = [], []
+        for a in range(0, n, chunk):
+            b = min(a + chunk, n)
+            lo, hi = max(a - 1, 0), min(b + 1, n)
+            index = np.arange(lo, hi)
+            v = reference.sample(index * dt)
+            keep = np.ones(index.size, dtype=bool)
+            curved = np.any(np.abs(v[:-2] - 2.0 * v[1:-1] + v[2:]) > cls.LINEAR_TOL, axis=1)
+            keep[1:-1] = curved | (index[1:-1] % every == 0)
+            keep &= (index >= a) & (index < b)
+            keep |= (index == 0) | (index == n - 1)
+            times.append(index[keep] * dt)
+            values.append(v[keep])
+        return cls(np.concatenate(times), np.concatenate(values))
+
+    def __post_init__(self) -> None:
+        # held beyond the table: a flat segment each side out to HELD_S, so that reading
+        # needs no clipping (the loop reads a horizon every tick)
+        knots = np.r_[-HELD_S, self.times, HELD_S]
+        values = np.vstack([self.values[:1], self.values, self.values[-1:]])
+        object.__setattr__(self, "_knots", knots)
+        object.__setattr__(self, "_slopes", np.vstack([np.diff(values, axis=0)
+                                                       / np.diff(knots)[:, None],
+                                                       np.zeros((1, 6))]))  # fmt: skip
+        object.__setattr__(self, "_values", values)
 
     def sample(self, times: np.ndarray) -> np.ndarray:
-        """Positions and velocities (n, 6) at times (n,) [s]; held beyond the table.
-
-        A horizon t0 + k step with step a multiple of the grid is read as two strided slices
-        (a few microseconds); other times are interpolated one by one."""
-        t = np.atleast_1d(np.asarray(times, dtype=float)) - self.t0
-        fast = self._strided(t)
-        return fast if fast is not None else self._general(t)
-
-    def _strided(self, t: np.ndarray) -> np.ndarray | None:
-        n, last = t.size, self.values.shape[0] - 1
-        if n < 2:
-            return None
-        stride = (t[1] - t[0]) / self.dt
-        k = round(stride)
-        x0 = t[0] / self.dt
-        i0 = int(x0) if x0 >= 0.0 else -1
-        end = i0 + k * (n - 1) + 1
-        if k < 1 or abs(stride - k) > 1e-6 or i0 < 0 or end >= last:
-            return None
-        if abs((t[-1] - t[0]) / self.dt - k * (n - 1)) > 1e-6:
-            return None
-        f = x0 - i0
-        return self.values[i0:end:k] * (1.0 - f) + self.values[i0 + 1 : end + 1 : k] * f
-
-    def _general(self, t: np.ndarray) -> np.ndarray:
-        x = np.clip(t / self.dt, 0.0, self.values.shape[0] - 1.0)
-        i = np.minimum(x.astype(int), self.values.shape[0] - 2)
-        frac = (x - i)[:, None]
-        return self.values[i] * (1.0 - frac) + self.values[i + 1] * frac
+        """Positions and velocities (n, 6) at times (n,) [s]; held beyond the table."""
+        t = np.atleast_1d(np.asarray(times, dtype=float))
+        i = self._knots.searchsorted(t, side="right") - 1
+        return self._values[i] + self._slopes[i] * (t - self._knots[i])[:, None]

@@ -72,3 +72,33 @@ def test_the_tabulated_reference_matches_the_exact_one(refs):
     t = np.random.default_rng(0).uniform(-1.0, ref.duration_s + 1.0, 500)
     np.testing.assert_allclose(table.sample(t)[:, :3], ref.sample(t)[:, :3], atol=1e-6)
     np.testing.assert_allclose(table.sample(t)[:, 3:], ref.sample(t)[:, 3:], atol=1e-3)
+
+
+@pytest.mark.parametrize("dt", [1e-3, 2e-3])
+def test_the_thinned_table_reads_as_the_whole_grid(refs, dt):
+    """Dropping the grid points that lie on a line with their neighbours changes nothing a
+    reader sees: the same linear interpolation as on the whole grid, to rounding."""
+    from groundstation.control.reference import ReferenceTable
+
+    ref = refs["cf3"]
+    table = ReferenceTable.of(ref, dt=dt)
+    grid = np.arange(0.0, ref.duration_s + 2.0, dt)
+    full = ref.sample(grid)
+    assert table.times.size < 0.8 * grid.size  # the holds and the cruise are thinned
+    t = np.r_[np.random.default_rng(1).uniform(-1.0, ref.duration_s + 3.0, 2000), grid[::7]]
+    whole = np.stack([np.interp(t, grid, full[:, c]) for c in range(6)], axis=1)
+    assert np.max(np.abs(table.sample(t) - whole)) < 1e-9
+    horizon = 4.2 + 0.05 * np.arange(21)  # a horizon as the loop reads it
+    assert np.max(np.abs(table.sample(horizon) - ref.sample(horizon))) < 1e-6
+
+
+def test_a_long_hold_costs_no_more_table_than_its_manoeuvres(refs):
+    """A 1 h hold (the soak's flight) keeps a knot a second, not 3.6 million grid points."""
+    from groundstation.control.reference import ReferenceTable
+
+    short, long = refs["cf1"], replace(refs["cf1"], hold_s=3600.0)
+    n_short = ReferenceTable.of(short).times.size
+    table = ReferenceTable.of(long)
+    assert table.times.size < n_short + 3700
+    t = np.r_[np.linspace(0.0, long.duration_s + 1.0, 5001), long.duration_s - np.r_[0.0:3.0:0.01]]
+    np.testing.assert_allclose(table.sample(t)[:, :3], long.sample(t)[:, :3], atol=1e-6)
