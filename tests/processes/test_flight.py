@@ -214,6 +214,43 @@ def test_a_lost_controller_can_hand_its_vehicle_to_the_firmwares_high_level_comm
     assert worst_impact_speed(report) < 1.0
 
 
+def test_a_standby_taking_the_radio_of_a_handed_over_vehicle_lands_it_too(fly):
+    """Two faults: cf1's controller dies in the hold and its link process hands cf1's landing
+    to the onboard high-level commander; then that link process dies during the landing.
+    Its standby's guard starts fresh (it knows nothing of the hand-over) and must not drop
+    cf1: with the controller silent it counts cf1 as flying at its weight's thrust, takes it
+    over 0.1 s later (the ground's setpoints take it back from the onboard commander), moves
+    it sideways by its leave offset a second time and hands it over again (seen: 2.6 s
+    after the kill); cf1 lands without falling, and apart from cf3."""
+    killed = {}
+
+    def inject(launcher):
+        time.sleep(1.0)
+        killed["t_s"] = launcher.clock.now()
+        launcher.kill("ctl-radio_a")
+        events = launcher.run_dir / "events.link-radio_a.csv"
+        deadline = time.monotonic() + 15.0
+        while time.monotonic() < deadline:
+            if events.exists() and "high-level commander" in events.read_text(errors="replace"):
+                time.sleep(0.3)  # into the onboard landing
+                killed["link_t_s"] = launcher.clock.now()
+                launcher.kill("link-radio_a")
+                return
+            time.sleep(0.02)
+
+    def on_phase(phase, launcher):
+        if phase == "formation_hold" and not killed:
+            threading.Thread(target=inject, args=(launcher,), daemon=True).start()
+
+    report, launcher = fly("kill_istack_handover.toml", on_phase=on_phase)
+    assert "link_t_s" in killed, "cf1 was never handed over"
+    events = read_flight_log(report.run_dir).events()
+    took = [e for e in events if e.kind == "standby_took_over" and e.t_s > killed["link_t_s"]]
+    assert took and took[0].source == "link-radio_a-standby", [(e.source, e.kind) for e in events]
+    assert_landed_apart(report, killed["t_s"])
+    assert worst_impact_speed(report) < 1.2
+
+
 def test_a_rigid_body_defined_off_the_vehicles_forward_is_refused_before_arming(fly, tmp_path):
     """cf1's rigid body is defined with its x axis along the vehicle's left (the mock mocap's
     ``misaligned``): its link reads cf1's onboard yaw (0: the heading at power-on) before it
