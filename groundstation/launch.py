@@ -39,6 +39,7 @@ from groundstation.messages import (
     FlightPhase,
     Heartbeat,
     LinkStats,
+    TimingStats,
     VehicleState,
     Verdict,
 )
@@ -50,15 +51,18 @@ from groundstation.processes.graph import (
     LAUNCHER_PRIORITY,
     SUPERVISOR_NICE,
     ProcessSpec,
+    controller_name,
     process_graph,
 )
 from groundstation.processes.viewer import recording_path
 from groundstation.residuals import residual_for
 from groundstation.run_dirs import check_socket_room, fresh_run_dir, fresh_socket_dir
-from groundstation.safety.prearm import prearm_reasons
+from groundstation.safety.prearm import prearm_reasons, timing_reasons
 from models.flightlog import FlightLogWriter
 
 LOOP_PERIOD_S = 0.02
+ARM_SETTLE_S = 0.1
+"""Late ticks count from this long after ``arm`` began (the controllers have heard of it)."""
 DROP_REPORT_S = 1.0  # how often the launcher reports the bus frames it dropped [s]
 RESOLVED_CONFIG = "config.toml"
 LAUNCHER_NICE = SUPERVISOR_NICE
@@ -93,6 +97,13 @@ class Observed:
     states: dict[str, VehicleState] = field(default_factory=dict)
     verdict: Verdict | None = None
     onboard_yaw_rad: dict[str, float] = field(default_factory=dict)  # per vehicle, NaN: unread
+    late: dict[str, list[tuple[float, int]]] = field(default_factory=dict)  # controller timing
+    timing_reasons: tuple[str, ...] = ()  # the last take-off timing check's late vehicles
+
+
+def _who(reasons) -> list[str]:
+    """The vehicles named by ``reasons`` ("<vehicle>: ...")."""
+    return [r.split(":")[0] for r in reasons]
 
 
 class Launcher:
@@ -231,6 +242,13 @@ class Launcher:
             msg = sub.recv()
             if msg is not None and v not in self.seen.onboard_yaw_rad:
                 self.seen.onboard_yaw_rad[v] = msg.onboard_yaw_rad  # read once, at connection
+        keep = self.config.supervisor.prearm.timing_window_s
+        for v, sub in self.timing_subs.items():
+            samples = self.seen.late.setdefault(v, [])
+            for msg in sub.drain():
+                samples.append((msg.t_s, msg.late_ticks))
+            while samples and samples[-1][0] - samples[0][0] > keep + 0.15:
+                samples.pop(0)
 
     def _inputs(self, now: float) -> sq.SequenceInputs:
         ready = all(self.seen.process_state.get(s.name) in READY_STATES for s in self.specs)
@@ -260,8 +278,31 @@ class Launcher:
         abort = self._poll_children()
         self.abort_reason = self.abort_reason or abort
         abort = self.abort_reason
-        return sq.SequenceInputs(now, ready and seen_all, level, landed, abort)
+        check = self.state.phase == "arm" and self.config.supervisor.prearm.timing_check
+        kept = self._rates_kept(now) if check else True
+        return sq.SequenceInputs(now, ready and seen_all, level, landed, abort, kept)
 
+    def _rates_kept(self, now: float) -> bool:
+        """The take-off check of the controllers' timing in ``arm``, where they rehearse the
+        take-off's first solve (groundstation.safety.prearm.timing_reasons); after
+        ``timing_wait_s`` of a machine that does not keep the rates, the flight ends on the
+        ground."""
+        limits = self.config.supervisor.prearm
+        since = self.state.entered_t_s + ARM_SETTLE_S  # the solves have begun
+        late = {v: [x for x in s if x[0] >= since] for v, s in self.seen.late.items()}
+        reasons = timing_reasons(limits, self.rates_hz, late)
+        late_ones = tuple(r for r in reasons if "not measured" not in r)
+        if _who(late_ones) != _who(self.seen.timing_reasons):  # a change, not every percent
+            self._event("prearm_timing", "", "; ".join(late_ones) or "every controller keeps up")
+        self.seen.timing_reasons = late_ones
+        waited = now - since
+        if late_ones and waited > limits.timing_window_s + limits.timing_wait_s:
+            self.abort_reason = self.abort_reason or (
+                f"not taking off: the controllers do not keep their rates on this machine "
+                f"({'; '.join(late_ones)}; at most {limits.late_tick_max_fraction:.0%}, "
+                f"supervisor.prearm; {waited:.1f} s on the pads; docs/runtime.md)"
+            )
+        return not reasons
     @property
     def mock_hardware(self) -> bool:
         """Every radio's dongle is the fake one and the mocap source is the mock plant's."""
@@ -373,6 +414,15 @@ class Launcher:
             v: self.bus.subscriber(topics.exact("link", v), latest=True, expect=LinkStats)
             for v in self.config.vehicle_names
         }
+        self.timing_subs = {
+            v: self.bus.subscriber(
+                topics.exact("timing", controller_name(r), v), expect=TimingStats
+            )  # fmt: skip
+            for r, radio in self.config.radios.items()
+            for v in radio.vehicles
+        }
+        radios = self.config.radios.values()
+        self.rates_hz = {v: r.command_rate_hz for r in radios for v in r.vehicles}
 
     def _close_bus(self) -> None:
         if hasattr(self, "bus"):

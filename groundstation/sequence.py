@@ -2,7 +2,8 @@
 
 Phases: ``connect`` (wait until every process is ready, mocap sees every vehicle and the
 supervisor says ok) -> ``arm`` (zero-thrust setpoints release the firmware's thrust lock)
--> ``takeoff`` -> ``formation_hold`` -> ``trajectory`` -> ``land`` (these four follow the
+-> ``takeoff`` (once ``arm_s`` passed, the verdict still ok and the controllers keeping their
+rates) -> ``formation_hold`` -> ``trajectory`` -> ``land`` (these four follow the
 team reference from its time zero) -> ``disarm`` (zero thrust) -> ``done``.
 
 ``abort`` can be asked for in any phase. On the ground (connect, arm, disarm) it ends the
@@ -58,7 +59,8 @@ class SequenceInputs:
 
     ``graph_ready``: every process ready, every vehicle seen; ``verdict``: the level of the
     latest fresh verdict, or None when none is fresh; ``landed``: every vehicle on the floor;
-    ``abort``: a reason to abort (Ctrl-C, a crashed process), or "".
+    ``abort``: a reason to abort (Ctrl-C, a crashed process), or ""; ``rates_kept``: on the
+    pads, every controller keeps its rate (groundstation.safety.prearm.timing_reasons).
     """
 
     t_s: float
@@ -66,6 +68,7 @@ class SequenceInputs:
     verdict: str | None = None
     landed: bool = False
     abort: str = ""
+    rates_kept: bool = True
 
 
 @dataclass(frozen=True)
@@ -119,7 +122,11 @@ def _next(plan: SequencePlan, state: SequenceState, seen: SequenceInputs):
             return "done", f"graph not ready after {plan.connect_timeout_s:g} s"
         return None, ""
     if phase == "arm":
-        return ("takeoff", "armed") if in_phase >= plan.arm_s else (None, "")
+        if seen.verdict not in ("ok", "warn"):  # a finding on the pads: never take off
+            return "done", f"supervisor verdict {seen.verdict or 'missing'} before take-off"
+        if in_phase >= plan.arm_s and seen.rates_kept:
+            return "takeoff", "armed"
+        return None, ""
     if phase == "abort":
         if seen.landed:
             return "disarm", "landed after abort"

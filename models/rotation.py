@@ -54,16 +54,23 @@ def rotation_ca(q) -> ca.SX:
     return ca.vertcat(*[ca.horzcat(*row) for row in rows])
 
 
+def quat_multiply_components(a, b):
+    """Hamilton product a * b of xyzw quaternions, as a 4-tuple of components."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    )
+
+
 def quat_multiply_np(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product a * b of xyzw quaternions, shapes (..., 4)."""
-    ax, ay, az, aw = _unstack(np.asarray(a, dtype=float))
-    bx, by, bz, bw = _unstack(np.asarray(b, dtype=float))
     return np.stack(
-        (
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
+        quat_multiply_components(
+            _unstack(np.asarray(a, dtype=float)), _unstack(np.asarray(b, dtype=float))
         ),
         axis=-1,
     )

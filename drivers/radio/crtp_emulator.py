@@ -148,7 +148,9 @@ class CrtpEmulator:
         self.tx.append(bytes([header(port, channel)]) + payload)
 
     def _queue_logs(self, now: float) -> None:
-        if not self.logs.blocks:
+        # the values (the plant's newest telemetry) are read only when a block is due, not
+        # at each of the 900 transactions a second (14 -> 5 us per transaction, here)
+        if now < self.logs.next_due_s():
             return
         values = self.log_values()
         for payload in self.logs.due(now, values, self.boot_s):

@@ -85,6 +85,10 @@ class LogBlocks:
             block.variables.append((self.toc[var].full_name, STRUCT_OF[ctype]))
         return 0
 
+    def next_due_s(self) -> float:
+        """When the next running block is due [s on the emulator's clock]; inf when none runs."""
+        return min((b.next_s for b in self.blocks.values() if b.running), default=float("inf"))
+
     def due(self, now_s: float, values: Mapping[str, float], boot_s: float) -> list[bytes]:
         """The channel-2 payloads of every running block due at ``now_s``."""
         out = []

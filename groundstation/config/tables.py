@@ -190,6 +190,12 @@ class PrearmLimits:
     pad_tolerance_m: float = bounded(0.05, gt=0.0, le=0.5, doc="body to its pad, m")
     max_tilt_deg: float = bounded(10.0, gt=0.0, le=45.0, doc="body z from world z on the pad")
     yaw_tolerance_deg: float = bounded(20.0, gt=0.0, le=90.0, doc="mocap vs onboard yaw, deg")
+    timing_check: bool = bounded(True, doc="take off only if the controllers keep their rates")
+    late_tick_max_fraction: float = bounded(
+        0.25, ge=0.0, le=1.0, doc="late ticks fraction of the take-off rehearsal on the pads"
+    )
+    timing_window_s: float = bounded(1.0, ge=0.2, le=10.0, doc="rehearsal measured over, s")
+    timing_wait_s: float = bounded(10.0, ge=0.0, le=120.0, doc="wait for the rates, s")
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,9 @@ tilt beyond CRASH_TILT_DEG seen (attitude control lost: a force the thrust canno
 a level vehicle down, and it flies back once the force is gone), while tracking or holding a
 reference still AIRBORNE_M above the floor: it crashed, and the loop cuts it, latched, so
 the plan never lifts it off again in that flight."""
+REHEARSED = ("arm",)
+"""Phases in which a loop built with ``rehearse`` solves (and drops) the take-off's first tick
+(not ``connect``: the solves would slow the start of the rest of the graph)."""
 FALL_WINDOW_S = 1.0
 CRASH_TILT_DEG = 60.0
 OWN_STALE_FACTOR = 0.5
@@ -74,6 +77,7 @@ class Tick:
     reference_now: np.ndarray | None = None
     send: bool = True
     hover_thrust_n: float = math.nan  # thrust that holds the vehicle now (model + L1), N
+    rehearsed: bool = False  # on the pads: the take-off's first solve was run, and dropped
 
 
 class VehicleLoop:
@@ -91,8 +95,10 @@ class VehicleLoop:
         own_stale_s: float,
         leave_xy=(0.0, 0.0),
         column_radius_m: float = COLUMN_RADIUS_M,
+        rehearse: bool = False,
     ) -> None:
         self.controller = controller
+        self.rehearse = rehearse
         self.reference = reference
         self.floor_z_m = floor_z_m
         self.failsafe = failsafe
@@ -127,6 +133,8 @@ class VehicleLoop:
             self.latched, self.landing, self.hold_at, self.flown = "", None, None, False
         elif self.latched == "cut" or (self.latched == "descend" and mode in ("track", "hold")):
             mode = self.latched
+        if mode in ("idle", "zero") and phase in REHEARSED and self.rehearse:
+            return self._rehearsal(mode, t_s, own, neighbours, deadline_ms)
         if mode == "idle":
             return Tick("idle", send=False)
         if mode in ("zero", "cut"):
@@ -169,6 +177,20 @@ class VehicleLoop:
             mode, float(u[0]), (float(u[1]), float(u[2]), float(u[3])), status, out, ref[0],
             hover_thrust_n=hover,
         )  # fmt: skip
+
+    def _rehearsal(self, mode, t_s, own, neighbours, deadline_ms) -> Tick:
+        """Idle or zero thrust, as ``mode`` says, and the solve of the take-off's first tick
+        from the state on the pad, its result dropped (the controller state is not kept):
+        the machine carries on the pads what it will carry in the air, so the late ticks
+        measured there say whether the flight can keep its rates (the launcher's take-off
+        check, groundstation.safety.prearm.timing_reasons)."""
+        if own is not None and t_s - own.t_s <= self.own_stale_s:
+            ref = self.reference.sample(self.offsets)
+            self.controller.step(
+                self.state, own.x, neighbours, t_s, ref, deadline_ms=deadline_ms,
+                measured_t_s=own.t_s,
+            )  # fmt: skip
+        return Tick(mode, send=mode != "idle", rehearsed=True)
 
     def _came_down(self, t_s: float, x: np.ndarray, ref_now: np.ndarray) -> bool:
         """On the floor after a crash (a fall and a tilt), the reference still in the air."""

@@ -62,7 +62,7 @@ def build_loops(cfg, radio: str) -> dict[str, VehicleLoop]:
         loops[v] = VehicleLoop(
             compose.build_controller(cfg, v), ReferenceTable.of(ref, dt=GRID_S),
             cfg.vehicles[v].pad_m[2], cfg.supervisor.failsafe, stale,
-            leave_xy=np.asarray(ref.pad[:2]) - np.asarray(ref.start[:2]),
+            leave_xy=np.asarray(ref.pad[:2]) - np.asarray(ref.start[:2]), rehearse=True,
         )  # fmt: skip
     return loops
 
@@ -136,7 +136,7 @@ def main(ctx: ProcessContext) -> None:
             view = t_start - last_view >= VIEW_PERIOD_S
             last_view = t_start if view else last_view
             for c in commands:
-                if c.tick.send:
+                if c.tick.send or c.tick.rehearsed:
                     _timing(ctx, c, ticker, t_start, t_done, publish)
                 if view and c.tick.output is not None:
                     _view(ctx, c.vehicle, t_start, c.tick)

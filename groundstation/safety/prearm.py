@@ -17,6 +17,17 @@ before ``arm`` and refuses to arm while it returns anything.
   rigid body whose x axis is not the Crazyflie's forward is caught, and so is a vehicle
   that was not facing world +x then (the lab's convention: on its pad, facing +x).
 
+- **Timing** (:func:`timing_reasons`): on the pads, in ``arm``, every controller process
+  solves the take-off's first tick at its rate and drops the result
+  (groundstation.loop.vehicle_loop, ``rehearse``), so the machine carries there what it will
+  carry in the air. Over the last ``timing_window_s`` no vehicle's controller may be late on
+  more than ``late_tick_max_fraction`` of the ticks due at its command rate: a machine that cannot
+  keep the rates on the pads would fly the formation on old states and late commands, and a
+  tight stack does not survive that (docs/runtime.md, "The main job"). The launcher holds
+  ``arm`` (zero thrust) until the rates are kept, at most ``timing_wait_s`` more (a machine
+  busy with the graph's start settles), then ends the flight on the ground. ``timing_check
+  = false`` skips it (the process tests: their subject is not the machine).
+
 Positions world frame [m]; quaternions ``[qx, qy, qz, qw]``; yaw about world z [rad].
 """
 
@@ -28,6 +39,7 @@ from collections.abc import Mapping, Sequence
 from groundstation.config.tables import PrearmLimits
 from groundstation.messages import VehicleState
 from groundstation.safety.memory import tilt_deg
+from groundstation.safety.rules_team import late_fraction
 
 
 def yaw_rad(q_xyzw: Sequence[float]) -> float:
@@ -119,3 +131,25 @@ def prearm_reasons(
     """Every reason to refuse arming (empty: arm)."""
     seen = {v: states.get(v) for v in pads}
     return identity_reasons(limits, pads, seen) + frame_reasons(limits, seen, onboard_yaw_rad)
+
+
+def timing_reasons(
+    limits: PrearmLimits,
+    rates_hz: Mapping[str, float],
+    late: Mapping[str, Sequence[tuple[float, int]]],
+) -> list[str]:
+    """Each vehicle's controller keeping its rate on the pads: ``late`` holds, per vehicle,
+    (t_s, cumulative late ticks) samples of its controller's rehearsal, oldest first, over at
+    least ``limits.timing_window_s``; ``rates_hz`` its command rate [Hz]."""
+    out = []
+    for v, rate in rates_hz.items():
+        samples = late.get(v, ())
+        if not samples or samples[-1][0] - samples[0][0] < 0.9 * limits.timing_window_s:
+            out.append(f"{v}: its controller's timing not measured yet")
+            continue
+        fraction = late_fraction(tuple(samples), rate)
+        if math.isnan(fraction):  # too few ticks due, or the count restarted
+            out.append(f"{v}: its controller's timing not measured yet")
+        elif fraction > limits.late_tick_max_fraction:
+            out.append(f"{v}: {fraction:.0%} of its {rate:g} Hz ticks late")
+    return out

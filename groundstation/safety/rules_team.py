@@ -160,7 +160,7 @@ def controllers(settings, team, memory, t_s) -> list[Finding]:
                     (v,),
                 )
             )
-        fraction = _late_fraction(c.late, team.command_rate_hz.get(v, math.nan))
+        fraction = late_fraction(c.late, team.command_rate_hz.get(v, math.nan))
         if fraction > settings.late_tick_max_fraction:
             out.append(
                 Finding(
@@ -173,7 +173,7 @@ def controllers(settings, team, memory, t_s) -> list[Finding]:
     return out
 
 
-def _late_fraction(late: tuple[tuple[float, int], ...], rate_hz: float) -> float:
+def late_fraction(late: tuple[tuple[float, int], ...], rate_hz: float) -> float:
     """Late ticks per tick due between the oldest and newest sample (NaN: too little)."""
     if len(late) < 2 or not rate_hz > 0.0:
         return math.nan

@@ -32,7 +32,7 @@ from models.plant.firmware import COUNTS_FULL_SCALE
 from models.plant.firmware_hl import yaw_estimate, yaw_of
 from models.plant.layout import Z
 from models.plant.settings import FirmwareSettings
-from models.rotation import quat_from_yaw_np, quat_multiply_np, rotation_np
+from models.rotation import quat_multiply_components, rotation_components
 
 _X, _CMD, _ERR, _MOTOR = Z["x"], Z["motor_cmd"], Z["rate_err"], Z["motor_n"]
 _RATIO, _ESTOP, _CRASHED = Z.index("sp_ratio"), Z.index("estop"), Z.index("crashed")
@@ -45,8 +45,8 @@ class FirmwareLog:
     def __init__(self, n: int, firmware: FirmwareSettings, gravity_m_s2: float = 9.81) -> None:
         self.firmware = firmware
         self.gravity = gravity_m_s2
-        self._v = np.zeros((n, 3))
-        self._t = np.full(n, math.nan)
+        self._v: list[list[float]] = [[0.0, 0.0, 0.0] for _ in range(n)]
+        self._t = [math.nan] * n
         self.battery_params = battery.BatteryParams(
             capacity_ah=firmware.battery_capacity_ah,
             internal_resistance_ohm=firmware.battery_resistance_ohm,
@@ -54,9 +54,10 @@ class FirmwareLog:
         soc = battery.soc_of(firmware.battery_v, self.battery_params)
         self.batteries = [battery.BatteryState(soc=soc) for _ in range(n)]
 
-    def battery_reading(self, z: np.ndarray, i: int, dt_s: float) -> battery.BatteryReading:
-        """Vehicle ``i``'s battery after ``dt_s`` [s] more at its present rotor thrust."""
-        thrust = float(np.sum(z[_MOTOR]))
+    def battery_reading(self, z, i: int, dt_s: float) -> battery.BatteryReading:
+        """Vehicle ``i``'s battery after ``dt_s`` [s] more at its present rotor thrust (``z``
+        its Z row, an array or a list)."""
+        thrust = float(sum(z[_MOTOR]))
         params = self.battery_params
         if dt_s > 0.0:
             self.batteries[i] = battery.step(self.batteries[i], thrust, dt_s, params)
@@ -67,24 +68,34 @@ class FirmwareLog:
     ) -> dict[str, float]:
         """The log values of vehicle ``i`` from its Z row ``z`` (and its H row ``h``, the
         onboard estimate: None for the true yaw) at plant time ``t_s``."""
-        x = z[_X]
+        # on Python floats: numpy scalars made this 0.25 ms a vehicle, at every mocap frame
+        row = z.tolist()
+        x = row[_X]
         p, v, q_true, w = x[0:3], x[3:6], x[6:10], x[10:13]
         true_yaw = yaw_of(q_true)
         yaw = true_yaw if h is None else yaw_estimate(h, true_yaw)
-        q = quat_multiply_np(quat_from_yaw_np(yaw - true_yaw), q_true)
+        half = 0.5 * (yaw - true_yaw)
+        qx, qy, qz, qw = quat_multiply_components(
+            (0.0, 0.0, math.sin(half), math.cos(half)), q_true
+        )
         dt = t_s - self._t[i]
-        power = self.battery_reading(z, i, dt if dt > 0.0 else 0.0)
-        accel = (v - self._v[i]) / dt if dt > 1e-6 else np.zeros(3)
+        power = self.battery_reading(row, i, dt if dt > 0.0 else 0.0)
+        accel = [0.0, 0.0, 0.0]
+        if dt > 1e-6:
+            accel = [(a - b) / dt for a, b in zip(v, self._v[i], strict=True)]
         self._v[i], self._t[i] = v, t_s
-        r = rotation_np(q_true)
-        acc = r.T @ (accel + np.array([0.0, 0.0, self.gravity])) / self.gravity
-        qx, qy, qz, qw = q
+        f = (accel[0], accel[1], accel[2] + self.gravity)
+        r = rotation_components(q_true)  # body -> world rows: the body frame takes R^T f
+        acc = [(r[0][k] * f[0] + r[1][k] * f[1] + r[2][k] * f[2]) / self.gravity
+               for k in range(3)]  # fmt: skip
         roll = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
         pitch = math.asin(min(max(2 * (qw * qy - qz * qx), -1.0), 1.0))
-        m1, m2, m3, m4 = z[_CMD] / self.firmware.thrust_max_per_motor_n * COUNTS_FULL_SCALE
-        rate_des = z[_ERR] + w
-        locked, crashed = bool(z[_ESTOP]), bool(z[_CRASHED])
-        flying = bool((z[_CMD] > 0.0).any())
+        counts = COUNTS_FULL_SCALE / self.firmware.thrust_max_per_motor_n
+        cmd = row[_CMD]
+        m1, m2, m3, m4 = (c * counts for c in cmd)
+        rate_des = [e + wk for e, wk in zip(row[_ERR], w, strict=True)]
+        locked, crashed = bool(row[_ESTOP]), bool(row[_CRASHED])
+        flying = any(c > 0.0 for c in cmd)
         ok = not (locked or crashed)
         info = (1 | 8) * ok + 2 + 4 + 16 * flying + 32 * crashed + 64 * locked + 128 * crashed
         deg = math.degrees
@@ -92,7 +103,7 @@ class FirmwareLog:
             "gyro.x": deg(w[0]), "gyro.y": deg(w[1]), "gyro.z": deg(w[2]),
             "acc.x": acc[0], "acc.y": acc[1], "acc.z": acc[2],
             "stabilizer.roll": deg(roll), "stabilizer.pitch": -deg(pitch),
-            "stabilizer.yaw": deg(yaw), "stabilizer.thrust": z[_RATIO] * COUNTS_FULL_SCALE,
+            "stabilizer.yaw": deg(yaw), "stabilizer.thrust": row[_RATIO] * COUNTS_FULL_SCALE,
             "stateEstimate.x": p[0], "stateEstimate.y": p[1], "stateEstimate.z": p[2],
             "stateEstimate.vx": v[0], "stateEstimate.vy": v[1], "stateEstimate.vz": v[2],
             "stateEstimate.qx": qx, "stateEstimate.qy": qy, "stateEstimate.qz": qz,

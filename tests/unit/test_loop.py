@@ -537,3 +537,40 @@ def test_a_slow_landing_on_a_reference_in_the_air_is_not_a_fall(loop):
     lp.tick(11.0, obs(z=0.2, vz=-0.25, t_s=11.0), [], "trajectory", 5.0, True, "ok")
     lp.tick(11.5, obs(z=0.03, vz=-0.99, t_s=11.5), [], "trajectory", 5.0, True, "ok")
     assert lp.tick(11.6, obs(z=0.0, t_s=11.6), [], "trajectory", 5.0, True, "ok").mode == "track"
+
+
+class AdvancingController(FakeController):
+    """A FakeController whose step returns a new controller state (a count of its steps)."""
+
+    def initial_state(self):
+        return 0
+
+    def step(self, state, own, neighbours, t_s, ref, deadline_ms=math.inf, measured_t_s=None):
+        _, out = super().step(state, own, neighbours, t_s, ref, deadline_ms, measured_t_s)
+        return state + 1, out
+
+
+def test_a_rehearsing_loop_solves_the_takeoff_on_the_pads_and_drops_the_result():
+    """In ``arm`` (zero thrust) a loop built with ``rehearse`` runs the take-off's first solve
+    from the pad state at every tick and keeps nothing of it: the command is still zero
+    thrust, the controller state is the one it had; in ``connect`` it sends nothing and
+    solves nothing; without ``rehearse`` (the simulator) ``arm`` solves nothing either."""
+    ctrl = AdvancingController()
+    ref = compose.references(CFG)["cf1"]
+    table = ReferenceTable.of(ref, dt=0.002)
+    pad = obs(z=0.0)
+    lp = VehicleLoop(ctrl, table, 0.0, "land", own_stale_s=0.15, rehearse=True)
+    idle = lp.tick(10.0, pad, [], "connect", 0.0, True, "ok")
+    assert not idle.send and not idle.rehearsed and not ctrl.calls
+    for k in range(3):
+        tick = lp.tick(10.0 + 0.0025 * k, pad, [], "arm", 0.0, True, "ok")
+        assert tick.mode == "zero" and tick.send and tick.rehearsed
+        assert tick.thrust_n == 0.0 and tick.rates == (0.0, 0.0, 0.0)
+        assert math.isnan(tick.hover_thrust_n)  # the link guard learns no hover thrust
+    assert len(ctrl.calls) == 3 and lp.state == 0
+    assert ctrl.calls[0][1][0, :3] == pytest.approx(table.sample(np.zeros(1))[0, :3])
+    stale = lp.tick(11.0, pad, [], "arm", 0.0, True, "ok")  # the pad state 1 s old
+    assert stale.rehearsed and len(ctrl.calls) == 3
+    plain = VehicleLoop(AdvancingController(), table, 0.0, "land", own_stale_s=0.15)
+    assert not plain.tick(10.0, pad, [], "arm", 0.0, True, "ok").rehearsed
+    assert not plain.controller.calls

@@ -95,3 +95,24 @@ def test_the_mocap_yaw_must_agree_with_the_onboard_yaw_once_known():
 def test_yaw_of_a_quaternion():
     assert prearm.yaw_rad(yawed(30.0)) == pytest.approx(math.radians(30.0))
     assert prearm.yaw_rad(yawed(-120.0)) == pytest.approx(math.radians(-120.0))
+
+
+def ramp(late_per_s: float, rate_hz: float, span_s: float = 1.0, t0: float = 3.0):
+    """TimingStats samples every 0.1 s: cumulative late ticks at ``late_per_s``."""
+    return [(t0 + 0.1 * k, int(late_per_s * 0.1 * k)) for k in range(int(span_s / 0.1) + 1)]
+
+
+def test_take_off_timing_names_each_controller_that_does_not_keep_its_rate():
+    rates = {"cf1": 400.0, "cf2": 400.0, "cf3": 200.0}
+    kept = {"cf1": ramp(40.0, 400.0), "cf2": ramp(0.0, 400.0), "cf3": ramp(20.0, 200.0)}
+    assert prearm.timing_reasons(LIMITS, rates, kept) == []
+    late = dict(kept, cf2=ramp(200.0, 400.0))  # half of its ticks late
+    reasons = prearm.timing_reasons(LIMITS, rates, late)
+    assert reasons == ["cf2: 50% of its 400 Hz ticks late"]
+    short = dict(kept, cf3=ramp(20.0, 200.0, span_s=0.5))
+    assert prearm.timing_reasons(LIMITS, rates, short) == [
+        "cf3: its controller's timing not measured yet"
+    ]
+    restarted = dict(kept, cf1=[(3.0, 50), (4.0, 2)])  # its controller process restarted
+    assert "not measured" in prearm.timing_reasons(LIMITS, rates, restarted)[0]
+    assert "not measured" in prearm.timing_reasons(LIMITS, rates, {})[0]

@@ -92,3 +92,27 @@ def test_an_abort_that_never_lands_is_bounded():
     _, log = run(PLAN, inputs)
     disarm = next(tr for tr in log if tr.target == "disarm")
     assert "took over" in disarm.reason
+
+
+def test_arm_waits_for_the_rates_and_never_takes_off_on_a_bad_verdict():
+    """In ``arm`` the flight takes off once ``arm_s`` passed and the controllers keep their
+    rates (``rates_kept``); a verdict other than ok or warn there ends the flight on the
+    ground (it used to take off and abort in the air)."""
+    t_kept = 5.0
+
+    def slow_machine(t, state):
+        return sq.SequenceInputs(t_s=t, graph_ready=True, verdict="ok", rates_kept=t >= t_kept)
+
+    state, log = run(PLAN, slow_machine, t_end=8.0)
+    takeoff = next(tr for tr in log if tr.target == "takeoff")
+    assert takeoff.t_s == pytest.approx(t_kept, abs=0.011)
+    for verdict in ("hold", "land", "stop", None):
+
+        def bad(t, state, verdict=verdict):
+            arming = state.phase == "arm" and t - state.entered_t_s > 0.2
+            return sq.SequenceInputs(t_s=t, graph_ready=True,
+                                     verdict=verdict if arming else "ok")  # fmt: skip
+
+        state, log = run(PLAN, bad, t_end=5.0)
+        assert [tr.target for tr in log] == ["arm", "done"], verdict
+        assert "before take-off" in log[-1].reason
