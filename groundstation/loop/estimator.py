@@ -50,6 +50,8 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 
+from models.rotation import quat_multiply_components
+
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
@@ -224,20 +226,9 @@ def _refused(settings, track: Track, t: float, p: Vec3, q: Quat, reason: str, de
     return _rejected(replace(track, candidate=cand), reason, detail, t)
 
 
-def _qmul(a: Quat, b: Quat) -> Quat:
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return (
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    )
-
-
 def _rotation_vector(a: Quat, b: Quat) -> Vec3:
     """The world-frame rotation vector [rad] that turns attitude ``a`` into ``b``."""
-    x, y, z, w = _qmul(b, (-a[0], -a[1], -a[2], a[3]))
+    x, y, z, w = quat_multiply_components(b, (-a[0], -a[1], -a[2], a[3]))
     if w < 0.0:
         x, y, z, w = -x, -y, -z, -w
     s = math.sqrt(x * x + y * y + z * z)
@@ -253,7 +244,8 @@ def _turned(q: Quat, rotation: Vec3) -> Quat:
     if angle < 1e-12:
         return q
     k = math.sin(angle / 2.0) / angle
-    return _qmul((rotation[0] * k, rotation[1] * k, rotation[2] * k, math.cos(angle / 2.0)), q)
+    turn = (rotation[0] * k, rotation[1] * k, rotation[2] * k, math.cos(angle / 2.0))
+    return quat_multiply_components(turn, q)
 
 
 def _rejected(track: Track, reason: str, detail: str, t_s: float = math.nan) -> Update:
