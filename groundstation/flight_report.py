@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from groundstation import metrics
-from groundstation.loop.link_guard import HANDED_BACK
+from groundstation.loop.link_guard import HANDED_BACK, LANDED
 from models.flightlog import FlightLogError, read_flight_log
 
 TRACKING_PHASES = ("takeoff", "formation_hold", "trajectory", "land")
@@ -206,14 +206,14 @@ def first_failsafes(events, until_s: float = math.inf) -> dict[str, str]:
     """Vehicle -> ``"<t> s, <source>: <detail>"`` of its first failsafe event before
     ``until_s`` (FAILSAFE_EVENTS; events without a vehicle are about a process). A takeover
     its link guard handed back (the state came back within the guard's window) is no
-    failsafe."""
+    failsafe, and neither is the cut that ends a landing (``LANDED``)."""
     out: dict[str, str] = {}
     for e in sorted(events, key=lambda e: e.t_s):
         if e.kind not in FAILSAFE_EVENTS or not e.vehicle or e.t_s >= until_s:
             continue
         if e.detail.startswith(HANDED_BACK):
             out.pop(e.vehicle, None)
-        elif e.vehicle not in out:
+        elif e.vehicle not in out and not e.detail.startswith(LANDED):
             out[e.vehicle] = f"{e.t_s:.2f} s, {e.source}: {e.detail}"
     return out
 

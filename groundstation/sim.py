@@ -37,7 +37,7 @@ from groundstation import compose, metrics
 from groundstation.control.reference import ReferenceTable
 from groundstation.flight_meta import flight_meta_of
 from groundstation.loop import estimator
-from groundstation.loop.link_guard import GRAVITY_M_S2, GuardSettings, LinkGuard, Sent
+from groundstation.loop.link_guard import GRAVITY_M_S2, LANDED, GuardSettings, LinkGuard, Sent
 from groundstation.loop.radio_loop import PhaseView, RadioLoop
 from groundstation.loop.ticker import Ticker
 from groundstation.loop.vehicle_loop import OWN_STALE_FACTOR, Observation, VehicleLoop
@@ -358,7 +358,7 @@ def _guard_events(radio: _Radio, vehicle: str, t: float, sup: SimSupervisor) -> 
     g = radio.guard.vehicles[vehicle]
     for why in g.events:
         sup.events.append((t, f"link-{radio.name}", "link_failsafe", vehicle, why))
-        if g.latched == "cut" and not why.startswith("landed"):
+        if g.latched == "cut" and not why.startswith(LANDED):
             sup.link_cut(vehicle, t, f"link-{radio.name}", why)
     g.events.clear()
 

@@ -63,6 +63,7 @@ from groundstation.loop.modes import AIRBORNE, on_floor
 
 GRAVITY_M_S2 = 9.81
 MAX_LEAD_M = 0.15
+LANDED = "landed: "  # the start of a cut that ends a landing (not a failsafe of its own)
 HANDED_BACK = "state back after"  # the event that starts a stale takeover's hand-back
 
 
@@ -314,8 +315,13 @@ class LinkGuard:
             g.resumes = 0
             return Sent(0.0, ZERO_RATES, "ok", "zero") if command is None else command
         cut = action == "cut" or (action is None and s.failsafe == "cut")
-        if cut or (command is not None and command.mode == "cut"):
-            return self._cut(g, "cut by " + ("the supervisor" if cut else "its controller"))
+        if cut:
+            return self._cut(g, "cut by the supervisor")
+        if command is not None and command.mode == "cut":
+            down = own is not None and on_floor(own[1][:3], own[1][3:6], self.floors[vehicle])
+            # the end of a landing its controller flew is no failsafe (LANDED: not reported)
+            return self._cut(g, f"{LANDED}motors off by its controller" if down
+                             else "cut by its controller")  # fmt: skip
         if g.latched == "cut":
             return Sent(0.0, ZERO_RATES, "failsafe", "cut")
         silent = now_s - g.last_command_s > s.takeover_s
@@ -429,7 +435,7 @@ class LinkGuard:
         x = own[1]
         floor = self.floors[vehicle]
         if on_floor(x[:3], x[3:6], floor):
-            return self._cut(g, "landed: motors off")
+            return self._cut(g, f"{LANDED}motors off")
         dt = now_s - g.ref_t_s if math.isfinite(g.ref_t_s) else 0.0
         g.ref_t_s = now_s
         if math.isnan(g.z_ref_m):

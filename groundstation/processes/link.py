@@ -35,7 +35,7 @@ from drivers.radio.setpoint import Setpoint, encode_setpoint
 from groundstation import codec
 from groundstation.bus.subscriber import wait_readable
 from groundstation.bus.zmq_bus import private_endpoint
-from groundstation.loop.link_guard import GRAVITY_M_S2, GuardSettings, LinkGuard, Sent
+from groundstation.loop.link_guard import GRAVITY_M_S2, LANDED, GuardSettings, LinkGuard, Sent
 from groundstation.messages import (
     Command,
     CommandBatch,
@@ -138,7 +138,7 @@ def main(ctx: ProcessContext) -> None:
                                     phase, team.action_for(v, now))  # fmt: skip
                 for why in guard.vehicles[v].events:
                     ctx.event("link_failsafe", v, why)
-                    if guard.vehicles[v].latched == "cut" and not why.startswith("landed"):
+                    if guard.vehicles[v].latched == "cut" and not why.startswith(LANDED):
                         ctx.event("vehicle_cut", v, why)  # the supervisor lands those below
                 guard.vehicles[v].events.clear()
                 if sent is not None and sent.mode == "handover":

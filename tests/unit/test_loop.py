@@ -574,3 +574,23 @@ def test_a_rehearsing_loop_solves_the_takeoff_on_the_pads_and_drops_the_result()
     plain = VehicleLoop(AdvancingController(), table, 0.0, "land", own_stale_s=0.15)
     assert not plain.tick(10.0, pad, [], "arm", 0.0, True, "ok").rehearsed
     assert not plain.controller.calls
+
+
+def test_a_controller_cutting_its_landed_vehicle_is_no_failsafe_but_in_the_air_it_is():
+    """The cut that ends a landing its controller flew (the vehicle on the floor) is logged
+    as ``landed: ...`` (the link process then publishes no vehicle_cut and the flight report
+    lists no failsafe); the same cut in the air is ``cut by its controller``."""
+    from groundstation.flight_report import first_failsafes
+    from groundstation.loop.link_guard import LANDED
+
+    own = Sent(0.0, (0.0, 0.0, 0.0), "failsafe", "cut")
+    g = guard()
+    g.command_arrived("cf1", 1.0, 0.0, 0.3)
+    assert g.decide("cf1", 1.0, own, (1.0, obs(z=0.01).x), [], "abort", "ok").mode == "cut"
+    assert g.vehicles["cf1"].events == [f"{LANDED}motors off by its controller"]
+    g.command_arrived("cf2", 1.0, 0.0, 0.3)
+    g.decide("cf2", 1.0, own, (1.0, obs(z=0.6).x), [], "abort", "ok")
+    assert g.vehicles["cf2"].events == ["cut by its controller"]
+    events = [SimpleNamespace(t_s=1.0, kind="link_failsafe", vehicle=v, source="link-radio_a",
+                              detail=g.vehicles[v].events[0]) for v in ("cf1", "cf2")]  # fmt: skip
+    assert list(first_failsafes(events)) == ["cf2"]
