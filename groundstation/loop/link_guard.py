@@ -21,7 +21,9 @@ The link process owns what must survive a controller crash. Per vehicle, every l
   above (no downwash to carry), and the command is free to go down to 0.6 of the weight
   when the height asks for less; at its
   height it first moves sideways by its ``leave_xy`` (out of
-  the stack, tilting at most ``max_tilt_rad``), then holds until the column below it is
+  the stack, tilting at most ``max_tilt_rad``; not when no other vehicle is above or below
+  it within ``column_radius_m``: out of every column already, as after a first guard's move
+  when a standby's fresh guard takes the vehicle again), then holds until the column below it is
   clear, then sinks at ``sink_m_s`` to the floor, then cuts. Latched until the vehicle is
   down, whatever the phase (a disarm never cuts a vehicle the guard is still landing),
   except for a takeover on ``stale`` alone: when the controller flies the vehicle again
@@ -441,7 +443,9 @@ class LinkGuard:
         if math.isnan(g.z_ref_m):
             g.z_ref_m = float(x[2])
         if g.xy_ref is None:
-            dx, dy = self.leave_xy.get(vehicle, (0.0, 0.0))
+            r = s.column_radius_m
+            stacked = not (nobody_above(x, others, r) and column_clear(x, others, r))
+            dx, dy = self.leave_xy.get(vehicle, (0.0, 0.0)) if stacked else (0.0, 0.0)
             g.xy_ref = (float(x[0]) + dx, float(x[1]) + dy)
         off = math.hypot(g.xy_ref[0] - x[0], g.xy_ref[1] - x[1])
         g.left = g.left or off < s.leave_tolerance_m

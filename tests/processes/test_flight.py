@@ -219,9 +219,9 @@ def test_a_standby_taking_the_radio_of_a_handed_over_vehicle_lands_it_too(fly):
     to the onboard high-level commander; then that link process dies during the landing.
     Its standby's guard starts fresh (it knows nothing of the hand-over) and must not drop
     cf1: with the controller silent it counts cf1 as flying at its weight's thrust, takes it
-    over 0.1 s later (the ground's setpoints take it back from the onboard commander), moves
-    it sideways by its leave offset a second time and hands it over again (seen: 2.6 s
-    after the kill); cf1 lands without falling, and apart from cf3."""
+    over 0.1 s later (the ground's setpoints take it back from the onboard commander) and,
+    out of the stack's column already, hands it over again without a second sideways move;
+    cf1 lands without falling, and apart from cf3."""
     killed = {}
 
     def inject(launcher):

@@ -335,20 +335,36 @@ def test_guided_command_levels_and_corrects_height():
 
 
 def test_guard_leaves_the_stack_sideways_before_descending_and_lands_through_a_disarm():
+    """In a stack (cf2 below) the guard moves cf1 sideways by its leave offset first; a
+    standby's fresh guard that takes cf1 again out there (no vehicle above or below it any
+    more) does not move it a second time."""
     s = GuardSettings(takeover_s=0.1)
-    g = LinkGuard(["cf1"], s, {"cf1": 0.0}, 0.0, {"cf1": 0.33}, leave_xy={"cf1": (0.4, 0.0)})
-    g.command_arrived("cf1", 1.0, 0.33, 0.33)
-    g.controller_lost()
-    first = g.decide("cf1", 1.0, None, (1.0, obs(z=1.0).x), [], "trajectory", "ok")
+    below = [obs(z=0.8).x]
+
+    def fresh_guard():
+        g = LinkGuard(["cf1"], s, {"cf1": 0.0}, 0.0, {"cf1": 0.33},
+                      leave_xy={"cf1": (0.4, 0.0)})  # fmt: skip
+        g.command_arrived("cf1", 1.0, 0.33, 0.33)
+        g.controller_lost()
+        return g
+
+    g = fresh_guard()
+    first = g.decide("cf1", 1.0, None, (1.0, obs(z=1.0).x), below, "trajectory", "ok")
     assert first.mode == "takeover" and first.rates[1] > 0.0, "pitches towards +x"
     z_ref = g.vehicles["cf1"].z_ref_m
-    g.decide("cf1", 2.0, None, (2.0, obs(z=1.0, x=0.2).x), [], "trajectory", "ok")
+    g.decide("cf1", 2.0, None, (2.0, obs(z=1.0, x=0.2).x), below, "trajectory", "ok")
     assert g.vehicles["cf1"].z_ref_m == pytest.approx(z_ref), "no descent before it has left"
-    g.decide("cf1", 3.0, None, (3.0, obs(z=1.0, x=0.39).x), [], "trajectory", "ok")
-    g.decide("cf1", 4.0, None, (4.0, obs(z=1.0, x=0.4).x), [], "disarm", "ok")
+    g.decide("cf1", 3.0, None, (3.0, obs(z=1.0, x=0.39).x), below, "trajectory", "ok")
+    g.decide("cf1", 4.0, None, (4.0, obs(z=1.0, x=0.4).x), below, "disarm", "ok")
     assert g.vehicles["cf1"].z_ref_m < z_ref, "descends once out of the stack"
-    still = g.decide("cf1", 4.5, None, (4.5, obs(z=0.8, x=0.4).x), [], "done", "ok")
+    still = g.decide("cf1", 4.5, None, (4.5, obs(z=0.8, x=0.4).x), below, "done", "ok")
     assert still.mode == "takeover" and still.thrust_n > 0.0, "a disarm never cuts it mid-air"
+    again = fresh_guard()
+    out_there = obs(z=1.0, x=0.4).x
+    second = again.decide("cf1", 5.0, None, (5.0, out_there), below, "trajectory", "ok")
+    assert second.mode == "takeover" and abs(second.rates[1]) < 0.05, "no second move"
+    assert again.vehicles["cf1"].xy_ref == pytest.approx((0.4, 0.0))
+    assert again.vehicles["cf1"].left
 
 
 def test_blind_a_vehicle_above_another_holds_instead_of_sinking_onto_it():
