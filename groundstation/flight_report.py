@@ -80,10 +80,17 @@ class FlightReport:
         ended = [t.target for t in self.phases][-2:] == ["disarm", "done"]
         return not self.aborted and not self.failsafes and ended
 
+    @property
+    def grounded(self) -> bool:
+        """The flight ended without taking off (a refusal on the pads, or before)."""
+        return "takeoff" not in [t.target for t in self.phases]
+
     def verdict(self) -> str:
         """One line: completed, aborted (why), or ended with the vehicles that failed safe."""
         if self.completed:
             return "flight completed"
+        if self.grounded:
+            return f"flight ENDED ON THE GROUND: {self.aborted or 'it never took off'}"
         if self.aborted or not self.failsafes:
             return f"flight ABORTED: {self.aborted or 'the sequence did not reach done'}"
         who = "; ".join(f"{v}: {why}" for v, why in self.failsafes.items())
@@ -93,6 +100,22 @@ class FlightReport:
         lines = [self.verdict()]
         if self.aborted and self.failsafes:
             lines += [f"  {v}: {why}" for v, why in self.failsafes.items()]
+        if not self.grounded:
+            lines += self._flown()
+        if self.cpu_s:
+            cpu = ", ".join(f"{n} {c:.1f}" for n, c in self.cpu_s.items())
+            lines.append(f"CPU seconds per process: {cpu}")
+        bad = {n: c for n, c in self.exit_codes.items() if c not in (0, -15)}
+        if bad:
+            lines.append(f"processes that did not exit cleanly: {bad}")
+        lines.append(f"flight logs: {self.run_dir}")
+        if self.recording is not None:
+            lines.append(f"recording: {self.recording}")
+        return "\n".join(lines)
+
+    def _flown(self) -> list[str]:
+        """The table of the flight: tracking and timing per vehicle."""
+        lines = []
         lines.append(
             f"{'vehicle':8} {'RMSE m':>8} {'z_max m':>8} {'late':>5} {'ticks':>6} "
             f"{'ground p50/p99':>15} {'react p50/p99':>14} {'age p50/p99':>12}"
@@ -111,16 +134,7 @@ class FlightReport:
             "command uses it (predicted across by the controllers); the simulated mocap and "
             "radio delays are not included."
         )
-        if self.cpu_s:
-            cpu = ", ".join(f"{n} {c:.1f}" for n, c in self.cpu_s.items())
-            lines.append(f"CPU seconds per process: {cpu}")
-        bad = {n: c for n, c in self.exit_codes.items() if c not in (0, -15)}
-        if bad:
-            lines.append(f"processes that did not exit cleanly: {bad}")
-        lines.append(f"flight logs: {self.run_dir}")
-        if self.recording is not None:
-            lines.append(f"recording: {self.recording}")
-        return "\n".join(lines)
+        return lines
 
 
 def _tracking(config, log, refs, window, ref0):

@@ -63,3 +63,13 @@ def test_an_abort_names_its_reason_and_the_vehicles_that_failed_safe():
 def test_a_sequence_that_never_reached_done_is_an_abort_even_without_a_reason():
     r = FlightReport(Path("run"), None, NOMINAL[:3])
     assert not r.completed and "did not reach done" in r.verdict()
+
+
+def test_a_flight_that_never_took_off_says_so_without_a_flight_table():
+    refused = [Transition(1.0, "connect", "arm", ""),
+               Transition(12.0, "arm", "done", "not taking off: ...")]  # fmt: skip
+    r = FlightReport(Path("run"), None, refused, "not taking off: the controllers ...")
+    assert not r.completed and r.grounded
+    assert r.verdict() == "flight ENDED ON THE GROUND: not taking off: the controllers ..."
+    assert "RMSE" not in r.text() and "flight logs: run" in r.text()
+    assert not report().grounded and "RMSE" in report().text()
