@@ -8,7 +8,10 @@ emergency-stop watchdog notification when due, the newest external pose when due
 (``extpos.send_extpose``).
 
 Emergency-stop watchdog policy: notifications start with the first setpoint with thrust
-(the vehicle is armed) and repeat every ``watchdog_period_s`` for as long as the link is open.
+(the vehicle is armed) or the first hand-over (it flies: a link process restarted during a
+landing its predecessor handed over, that hands it over again before any thrust, must keep
+the watchdog that predecessor armed fed, or the firmware stops the landing vehicle) and
+repeat every ``watchdog_period_s`` for as long as the link is open.
 The firmware (supervisor.c) makes an emergency stop 1 s after the last notification once it
 has received one, so a dead ground station (or a closed link) stops the motors within
 1 s + one watchdog period; the vehicle is then locked and must be rebooted.
@@ -74,6 +77,8 @@ class VehicleSender(threading.Thread):
             deadline = min(next_watchdog, now + 0.5)
             work = self.mailbox.take(deadline, pose_due=now >= next_pose)
             self._guarded(self._send_stops, work)
+            if work.handover is not None and self.watchdog_period_s and math.isinf(next_watchdog):
+                next_watchdog = time.monotonic()
             if work.setpoint is not None:
                 sp = work.setpoint
                 if self._guarded(self.cf.commander.send_setpoint, sp.roll, sp.pitch, sp.yawrate,

@@ -219,9 +219,11 @@ def test_a_standby_taking_the_radio_of_a_handed_over_vehicle_lands_it_too(fly):
     to the onboard high-level commander; then that link process dies during the landing.
     Its standby's guard starts fresh (it knows nothing of the hand-over) and must not drop
     cf1: with the controller silent it counts cf1 as flying at its weight's thrust, takes it
-    over 0.1 s later (the ground's setpoints take it back from the onboard commander) and,
-    out of the stack's column already, hands it over again without a second sideways move;
-    cf1 lands without falling, and apart from cf3."""
+    over 0.1 s later and, out of the stack's column already, hands it over again at once (no
+    second sideways move; the firmware, landing still, refuses the second land and lands on)
+    and keeps feeding the emergency-stop watchdog its predecessor armed (handed over before
+    any thrust, it once did not, and the firmware stopped cf1 mid-landing: 3.8 m/s); cf1
+    lands without falling, and apart from cf3."""
     killed = {}
 
     def inject(launcher):

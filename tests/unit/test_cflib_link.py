@@ -199,6 +199,15 @@ def test_the_emergency_stop_watchdog_is_fed_once_the_vehicle_is_armed(connected)
     assert b"\x04" not in received["cf2"].of(9, 1)  # never armed
 
 
+def test_a_hand_over_before_any_thrust_feeds_the_watchdog_too(connected):
+    """A link process restarted during an onboard landing hands the vehicle over again
+    without sending it thrust first: the watchdog its predecessor armed is fed on."""
+    link, _, received = connected
+    link.hand_over_landing("cf2", 0.0, 2.0)
+    assert wait_until(lambda: received["cf2"].of(9, 1).count(b"\x04") >= 3)
+    assert b"\x04" not in received["cf1"].of(9, 1)
+
+
 def test_poses_and_the_hand_over_to_the_onboard_commander_reach_the_vehicle(connected):
     link, _, received = connected
     link.send_extpose("cf1", (1.0, 2.0, 0.5), (0.0, 0.0, 0.0, 1.0))
