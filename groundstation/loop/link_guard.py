@@ -320,9 +320,9 @@ class LinkGuard:
         if cut:
             return self._cut(g, "cut by the supervisor")
         if command is not None and command.mode == "cut":
-            down = own is not None and on_floor(own[1][:3], own[1][3:6], self.floors[vehicle])
-            # the end of a landing its controller flew is no failsafe (LANDED: not reported)
-            return self._cut(g, f"{LANDED}motors off by its controller" if down
+            # status ok: the end of a landing its controller flew, on the floor (LANDED: no
+            # failsafe, not reported as one)
+            return self._cut(g, f"{LANDED}motors off by its controller" if command.status == "ok"
                              else "cut by its controller")  # fmt: skip
         if g.latched == "cut":
             return Sent(0.0, ZERO_RATES, "failsafe", "cut")

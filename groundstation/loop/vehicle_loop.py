@@ -111,6 +111,7 @@ class VehicleLoop:
         self.hold_at: np.ndarray | None = None
         self.resting_since_s = math.nan
         self.flown = False  # above AIRBORNE_M since the flight began
+        self.touched_down = False  # the landing ended on the floor
         self.fell_s = -math.inf  # last sinking faster than FALL_M_S in the air
         self.tilted_s = -math.inf  # last tilted beyond CRASH_TILT_DEG
         s = controller.settings
@@ -131,6 +132,7 @@ class VehicleLoop:
         mode = control_mode(phase, phase_fresh, action, self.failsafe)
         if mode in ("idle", "zero"):
             self.latched, self.landing, self.hold_at, self.flown = "", None, None, False
+            self.touched_down = False
         elif self.latched == "cut" or (self.latched == "descend" and mode in ("track", "hold")):
             mode = self.latched
         if mode in ("idle", "zero") and phase in REHEARSED and self.rehearse:
@@ -139,16 +141,17 @@ class VehicleLoop:
             return Tick("idle", send=False)
         if mode in ("zero", "cut"):
             self.latched = "cut" if mode == "cut" else ""
-            return Tick(mode, status="ok" if mode == "zero" else "failsafe")
+            done = mode == "zero" or self.touched_down  # a landing's cut stays no failsafe
+            return Tick(mode, status="ok" if done else "failsafe")
         if own is None or t_s - own.t_s > self.own_stale_s:
             # no state to solve from: the link guard flies the vehicle (blind, then guided)
             return Tick("stale", status="failsafe")
         x = own.x
         if mode == "descend":
             ref = self._landing(t_s, x, neighbours, evade=action == "evade")
-            if ref is None:
+            if ref is None:  # status ok: the landing is over, on the floor (no failsafe)
                 self.latched = "cut"
-                return Tick("cut", status="failsafe")
+                return Tick("cut", status="ok" if self.touched_down else "failsafe")
         elif mode == "hold":
             if self.hold_at is None:
                 self.hold_at = x[:3].copy()
@@ -223,6 +226,7 @@ class VehicleLoop:
         if t_s > landing.end_s + DESCENT_GRACE_S or (
             landed and t_s > landing.descending_from_s + LANDED_AFTER_S
         ):
+            self.touched_down = landed
             return None
         if t_s > landing.left_at_s + COLUMN_WAIT_S and not math.isfinite(landing.descend_from_s):
             return None  # the column never cleared: the supervisor's and the link's turn

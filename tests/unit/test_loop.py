@@ -160,7 +160,22 @@ def test_loop_leaves_the_stack_then_descends_and_cuts_on_the_floor(loop):
     ), "a descent, once started, holds"
     lp.tick(20.0, obs(z=1.1, t_s=20.0), [], "abort", 5.0, True, "ok")  # left, column clear
     landed = lp.tick(30.0, obs(z=0.01, t_s=30.0), [], "abort", 5.0, True, "ok")
-    assert landed.mode == "cut"
+    assert landed.mode == "cut" and landed.status == "ok", "the landing is over: no failsafe"
+    later = lp.tick(30.1, obs(z=0.01, t_s=30.1), [], "abort", 5.0, True, "ok")
+    assert later.mode == "cut" and later.status == "ok", "latched: every batch says so"
+    assert lp.tick(31.0, obs(z=0.01, t_s=31.0), [], "abort", 5.0, True, "cut").status == (
+        "ok"
+    ), "a supervisor's cut of a landed vehicle changes nothing"
+    lp.tick(32.0, obs(z=0.01, t_s=32.0), [], "done", 5.0, True, "ok")
+    assert not lp.touched_down, "forgotten once the flight is over"
+
+
+def test_a_landing_that_never_reaches_the_floor_ends_in_a_failsafe_cut(loop):
+    lp, _, _ = loop
+    lp.tick(10.0, obs(z=1.2), [], "abort", 5.0, True, "ok")
+    lp.tick(20.0, obs(z=1.1, t_s=20.0), [], "abort", 5.0, True, "ok")
+    held_up = lp.tick(200.0, obs(z=0.9, t_s=200.0), [], "abort", 5.0, True, "ok")
+    assert held_up.mode == "cut" and held_up.status == "failsafe"
 
 
 def test_loop_descends_only_once_nobody_is_below(loop):
@@ -593,19 +608,21 @@ def test_a_rehearsing_loop_solves_the_takeoff_on_the_pads_and_drops_the_result()
 
 
 def test_a_controller_cutting_its_landed_vehicle_is_no_failsafe_but_in_the_air_it_is():
-    """The cut that ends a landing its controller flew (the vehicle on the floor) is logged
-    as ``landed: ...`` (the link process then publishes no vehicle_cut and the flight report
-    lists no failsafe); the same cut in the air is ``cut by its controller``."""
+    """The cut that ends a landing its controller flew (status ok: the loop says it ended
+    on the floor) is logged as ``landed: ...`` (the link process then publishes no
+    vehicle_cut and the flight report lists no failsafe); any other cut by the controller
+    (status failsafe) is ``cut by its controller``."""
     from groundstation.flight_report import first_failsafes
     from groundstation.loop.link_guard import LANDED
 
-    own = Sent(0.0, (0.0, 0.0, 0.0), "failsafe", "cut")
     g = guard()
     g.command_arrived("cf1", 1.0, 0.0, 0.3)
-    assert g.decide("cf1", 1.0, own, (1.0, obs(z=0.01).x), [], "abort", "ok").mode == "cut"
+    landed = Sent(0.0, (0.0, 0.0, 0.0), "ok", "cut")
+    assert g.decide("cf1", 1.0, landed, (0.95, obs(z=0.06).x), [], "abort", "ok").mode == "cut"
     assert g.vehicles["cf1"].events == [f"{LANDED}motors off by its controller"]
     g.command_arrived("cf2", 1.0, 0.0, 0.3)
-    g.decide("cf2", 1.0, own, (1.0, obs(z=0.6).x), [], "abort", "ok")
+    own = Sent(0.0, (0.0, 0.0, 0.0), "failsafe", "cut")
+    g.decide("cf2", 1.0, own, (1.0, obs(z=0.01).x), [], "abort", "ok")
     assert g.vehicles["cf2"].events == ["cut by its controller"]
     events = [SimpleNamespace(t_s=1.0, kind="link_failsafe", vehicle=v, source="link-radio_a",
                               detail=g.vehicles[v].events[0]) for v in ("cf1", "cf2")]  # fmt: skip
