@@ -303,6 +303,7 @@ class Launcher:
                 f"supervisor.prearm; {waited:.1f} s on the pads; docs/runtime.md)"
             )
         return not reasons
+
     @property
     def mock_hardware(self) -> bool:
         """Every radio's dongle is the fake one and the mocap source is the mock plant's."""

@@ -42,9 +42,6 @@ tilt beyond CRASH_TILT_DEG seen (attitude control lost: a force the thrust canno
 a level vehicle down, and it flies back once the force is gone), while tracking or holding a
 reference still AIRBORNE_M above the floor: it crashed, and the loop cuts it, latched, so
 the plan never lifts it off again in that flight."""
-REHEARSED = ("arm",)
-"""Phases in which a loop built with ``rehearse`` solves (and drops) the take-off's first tick
-(not ``connect``: the solves would slow the start of the rest of the graph)."""
 FALL_WINDOW_S = 1.0
 CRASH_TILT_DEG = 60.0
 OWN_STALE_FACTOR = 0.5
@@ -56,6 +53,10 @@ LIFTOFF_RAMP_PER_S = 1.0
 by LIFTOFF_RAMP_PER_S x weight per second of resting: the plan, unable to move a resting
 vehicle, would ask for full thrust and launch it; the ramp still lifts a vehicle that needs
 more (a payload, a downward disturbance)."""
+
+REHEARSED = ("arm",)
+"""Phases in which a loop built with ``rehearse`` solves (and drops) the take-off's first tick
+(not ``connect``: the solves would slow the start of the rest of the graph)."""
 
 
 class Observation(NamedTuple):
