@@ -57,7 +57,7 @@ from groundstation.processes.graph import (
 from groundstation.processes.viewer import recording_path
 from groundstation.residuals import residual_for
 from groundstation.run_dirs import check_socket_room, fresh_run_dir, fresh_socket_dir
-from groundstation.safety.prearm import prearm_reasons, timing_reasons
+from groundstation.safety.prearm import prearm_reasons, timing_check
 from models.flightlog import FlightLogWriter
 
 LOOP_PERIOD_S = 0.02
@@ -98,12 +98,7 @@ class Observed:
     verdict: Verdict | None = None
     onboard_yaw_rad: dict[str, float] = field(default_factory=dict)  # per vehicle, NaN: unread
     late: dict[str, list[tuple[float, int]]] = field(default_factory=dict)  # controller timing
-    timing_reasons: tuple[str, ...] = ()  # the last take-off timing check's late vehicles
-
-
-def _who(reasons) -> list[str]:
-    """The vehicles named by ``reasons`` ("<vehicle>: ...")."""
-    return [r.split(":")[0] for r in reasons]
+    timing_late: tuple[str, ...] = ()  # the last take-off timing check's late vehicles
 
 
 class Launcher:
@@ -284,25 +279,26 @@ class Launcher:
 
     def _rates_kept(self, now: float) -> bool:
         """The take-off check of the controllers' timing in ``arm``, where they rehearse the
-        take-off's first solve (groundstation.safety.prearm.timing_reasons); after
+        take-off's first solve (groundstation.safety.prearm.timing_check); after
         ``timing_wait_s`` of a machine that does not keep the rates, the flight ends on the
         ground."""
         limits = self.config.supervisor.prearm
         since = self.state.entered_t_s + ARM_SETTLE_S  # the solves have begun
         late = {v: [x for x in s if x[0] >= since] for v, s in self.seen.late.items()}
-        reasons = timing_reasons(limits, self.rates_hz, late)
-        late_ones = tuple(r for r in reasons if "not measured" not in r)
-        if _who(late_ones) != _who(self.seen.timing_reasons):  # a change, not every percent
-            self._event("prearm_timing", "", "; ".join(late_ones) or "every controller keeps up")
-        self.seen.timing_reasons = late_ones
+        check = timing_check(limits, self.rates_hz, late)
+        if set(check.late) != set(self.seen.timing_late):  # a change, not every percent
+            lines = check.late_lines()
+            self._event("prearm_timing", "", "; ".join(lines) or "every controller keeps up")
+        self.seen.timing_late = tuple(check.late)
         waited = now - since
-        if late_ones and waited > limits.timing_window_s + limits.timing_wait_s:
+        if check.late and waited > limits.timing_window_s + limits.timing_wait_s:
+            lines = check.late_lines()
             self.abort_reason = self.abort_reason or (
                 f"not taking off: the controllers do not keep their rates on this machine "
-                f"({'; '.join(late_ones)}; at most {limits.late_tick_max_fraction:.0%}, "
+                f"({'; '.join(lines)}; at most {limits.late_tick_max_fraction:.0%}, "
                 f"supervisor.prearm; {waited:.1f} s on the pads; docs/runtime.md)"
             )
-        return not reasons
+        return check.kept
 
     @property
     def mock_hardware(self) -> bool:

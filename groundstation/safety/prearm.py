@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 from groundstation.config.tables import PrearmLimits
 from groundstation.messages import VehicleState
@@ -133,23 +134,49 @@ def prearm_reasons(
     return identity_reasons(limits, pads, seen) + frame_reasons(limits, seen, onboard_yaw_rad)
 
 
-def timing_reasons(
+@dataclass(frozen=True)
+class TimingCheck:
+    """The take-off timing check: ``late`` vehicle -> (late fraction, command rate [Hz]) of
+    the controllers over their bound; ``unmeasured`` the vehicles without a window yet."""
+
+    late: Mapping[str, tuple[float, float]]
+    unmeasured: tuple[str, ...]
+
+    @property
+    def kept(self) -> bool:
+        """Every controller measured and within its bound: take off."""
+        return not self.late and not self.unmeasured
+
+    def late_lines(self) -> list[str]:
+        """One line per vehicle whose controller is late."""
+        return [f"{v}: {f:.0%} of its {rate:g} Hz ticks late" for v, (f, rate) in self.late.items()]
+
+    def reasons(self) -> list[str]:
+        """One line per vehicle that holds the take-off."""
+        waiting = [f"{v}: its controller's timing not measured yet" for v in self.unmeasured]
+        return self.late_lines() + waiting
+
+
+def timing_check(
     limits: PrearmLimits,
     rates_hz: Mapping[str, float],
     late: Mapping[str, Sequence[tuple[float, int]]],
-) -> list[str]:
+) -> TimingCheck:
     """Each vehicle's controller keeping its rate on the pads: ``late`` holds, per vehicle,
     (t_s, cumulative late ticks) samples of its controller's rehearsal, oldest first, over at
     least ``limits.timing_window_s``; ``rates_hz`` its command rate [Hz]."""
-    out = []
+    over, unmeasured = {}, []
     for v, rate in rates_hz.items():
-        samples = late.get(v, ())
-        if not samples or samples[-1][0] - samples[0][0] < 0.9 * limits.timing_window_s:
-            out.append(f"{v}: its controller's timing not measured yet")
-            continue
-        fraction = late_fraction(tuple(samples), rate)
-        if math.isnan(fraction):  # too few ticks due, or the count restarted
-            out.append(f"{v}: its controller's timing not measured yet")
+        samples = tuple(late.get(v, ()))
+        short = not samples or samples[-1][0] - samples[0][0] < 0.9 * limits.timing_window_s
+        fraction = math.nan if short else late_fraction(samples, rate)
+        if math.isnan(fraction):  # too short a window, too few ticks due, or a restarted count
+            unmeasured.append(v)
         elif fraction > limits.late_tick_max_fraction:
-            out.append(f"{v}: {fraction:.0%} of its {rate:g} Hz ticks late")
-    return out
+            over[v] = (fraction, rate)
+    return TimingCheck(over, tuple(unmeasured))
+
+
+def timing_reasons(limits, rates_hz, late) -> list[str]:
+    """:func:`timing_check` as lines (empty: take off)."""
+    return timing_check(limits, rates_hz, late).reasons()

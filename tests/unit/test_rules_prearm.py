@@ -116,3 +116,12 @@ def test_take_off_timing_names_each_controller_that_does_not_keep_its_rate():
     restarted = dict(kept, cf1=[(3.0, 50), (4.0, 2)])  # its controller process restarted
     assert "not measured" in prearm.timing_reasons(LIMITS, rates, restarted)[0]
     assert "not measured" in prearm.timing_reasons(LIMITS, rates, {})[0]
+
+
+def test_the_timing_check_keeps_the_late_and_the_unmeasured_apart():
+    rates = {"cf1": 400.0, "cf2": 200.0}
+    check = prearm.timing_check(LIMITS, rates, {"cf1": ramp(200.0, 400.0)})
+    assert not check.kept and list(check.late) == ["cf1"] and check.unmeasured == ("cf2",)
+    assert check.late_lines() == ["cf1: 50% of its 400 Hz ticks late"]
+    fine = prearm.timing_check(LIMITS, rates, {"cf1": ramp(0.0, 400.0), "cf2": ramp(0.0, 200.0)})
+    assert fine.kept and fine.reasons() == []
