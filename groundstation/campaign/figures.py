@@ -7,6 +7,9 @@
   (with its reference, dashed) and the commanded thrust of every vehicle over the first
   trial of that case that kept its flight log (paper Fig. 4; top, centre, bottom in blue,
   orange, green as in the paper).
+
+Every figure's title names the plant it was flown on (:func:`plant_name`): the same study on
+several plants gives figures that look alike (docs/results*.md).
 """
 
 from __future__ import annotations
@@ -29,16 +32,23 @@ LABEL = {
 ROLE_COLOUR = {"top": "C0", "centre": "C1", "bottom": "C2"}
 
 
+def plant_name(campaign) -> str:
+    """The plant a campaign flies: its ``plant_profile``, or the default truth plant."""
+    return campaign.plant_profile or "truth (default)"
+
+
 def campaign_figures(result, aggs: list[Aggregate], out_dir: Path, prefix: str = "") -> dict:
     """Write every figure the campaign's studies call for; returns key -> path."""
     out_dir = Path(out_dir)
     paths = {}
+    on_plant = f"plant {plant_name(result.campaign)}"
     for st in result.campaign.studies:
         if st.vary != "all" and len(st.variants) > 1:
             rows = [a for a in aggs if a.study == st.name and a.role == st.vary]
             if rows:
                 path = out_dir / f"{prefix}{st.name}.png"
-                study_figure(rows, st.variants, st.title or st.name, st.vary, path)
+                title = f"{st.title or st.name} ({on_plant})"
+                study_figure(rows, st.variants, title, st.vary, path)
                 paths[st.name] = path
         if st.time_history:
             record = next(
@@ -56,7 +66,8 @@ def campaign_figures(result, aggs: list[Aggregate], out_dir: Path, prefix: str =
             if record is not None:
                 path = out_dir / f"{prefix}{st.name}_time_history.png"
                 roles = {v.vehicle: v.role for v in record.vehicles.values()}
-                title = f"{record.formation}, {LABEL.get(st.time_history, st.time_history)}"
+                variant = LABEL.get(st.time_history, st.time_history)
+                title = f"{record.formation}, {variant}, {on_plant}"
                 time_history_figure(result.out_dir / record.log_dir, roles, title, path)
                 paths[f"{st.name}_time_history"] = path
     return paths

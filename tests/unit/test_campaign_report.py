@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from groundstation.campaign import findings as fnd
-from groundstation.campaign import run_campaign
+from groundstation.campaign import records, run_campaign
 from groundstation.campaign.campaigns import Study
 from groundstation.campaign.figures import study_figure, time_history_figure
 from groundstation.campaign.records import Aggregate
@@ -201,6 +201,28 @@ def test_results_report_sets_our_numbers_beside_the_papers(tmp_path):
     assert (tmp_path / "docs" / "figures" / "results_other_centre.png").is_file()
     assert (tmp_path / "docs" / "figures" / "campaign_centre.png").read_bytes() == b"the paper's"
     assert "results_other.md` on" in other.read_text()  # the header names this report
+
+
+def test_every_figure_title_names_the_plant(tmp_path, monkeypatch):
+    """Sibling reports (the same studies on other plants) draw figures that look alike."""
+    from dataclasses import replace
+
+    from groundstation.campaign import figures
+
+    path = tmp_path / "c.toml"
+    path.write_text(PAPERISH.format(dir=SCENARIOS))
+    with ThreadPoolExecutor(2) as pool:
+        result = run_campaign(path, tmp_path / "out", pool, progress=False, trial_fn=fake_trial)
+    titles = []
+    monkeypatch.setattr(figures, "study_figure", lambda rows, v, title, *a: titles.append(title))
+    aggs = records.aggregate(result.records)
+    figures.campaign_figures(result, aggs, tmp_path / "figs")
+    other = replace(result, campaign=replace(result.campaign, plant_profile="delayed_wake"))
+    figures.campaign_figures(other, aggs, tmp_path / "figs")
+    assert titles == [
+        "centre (plant truth (default))",
+        "centre (plant delayed_wake)",
+    ]
 
 
 def fnd_placeholder(text):
