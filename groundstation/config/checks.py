@@ -356,6 +356,15 @@ def _safety_limits(cfg: FlightConfig, file: Path) -> None:
             f"{sup.link_dead_ack_ratio:g} must be below link_min_ack_ratio "
             f"({sup.link_min_ack_ratio:g}): a degraded link warns before a dead one is lost",
         )
+    for v, ctl in cfg.controllers.items():
+        if sup.command_latency_max_ms <= 1e3 * ctl.actuation_delay_s:
+            raise ConfigError(
+                file,
+                "supervisor.command_latency_max_ms",
+                f"{sup.command_latency_max_ms:g} ms is not above the command latency "
+                f"{v}'s controller models (actuation_delay_s {ctl.actuation_delay_s:g} s): "
+                "every flight would trip it",
+            )
     if mocap.port and mocap.source not in NETWORK_MOCAP:
         raise ConfigError(file, "mocap.port", f"is not used by source = {mocap.source!r}")
     if mocap.interface_ip:

@@ -159,6 +159,7 @@ class SupervisorActions:
     battery_critical: Action = bounded("land", doc="load-compensated voltage below critical_v")
     controller_failure: Action = bounded("land", doc="solver failures, plan run out")
     controller_late: Action = bounded("warn", doc="late ticks above their fraction")
+    command_latency: Action = bounded("land", doc="command latency past the controllers' margin")
     hover_thrust: Action = bounded("land", doc="hover thrust far from what should hold it")
 
 
@@ -228,6 +229,9 @@ class SupervisorSettings:
     controller_window_s: float = bounded(1.0, gt=0.0, le=10.0, doc="controller figures over, s")
     solver_fail_max_fraction: float = bounded(0.2, ge=0.0, le=1.0, doc="failed solves fraction")
     late_tick_max_fraction: float = bounded(0.5, ge=0.0, le=1.0, doc="late ticks fraction")
+    command_latency_max_ms: float = bounded(
+        15.0, gt=0.0, le=1000.0, doc="tick to firmware latency the controllers tolerate, ms"
+    )
     actions: SupervisorActions = bounded(SupervisorActions(), doc="each rule's action")
     battery: BatteryLimits = bounded(BatteryLimits(), doc="battery limits")
     prearm: PrearmLimits = bounded(PrearmLimits(), doc="pre-arm check limits")

@@ -20,6 +20,8 @@ An event is logged and published when the level changes or a rule starts or stop
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from groundstation.bus import topics
 from groundstation.messages import (
     ControlDiagnostics,
@@ -45,16 +47,27 @@ CUT_EVENT = "vehicle_cut"
 vehicles below it land."""
 
 
-def team_of(cfg) -> tuple[rules.Team, frozenset[str]]:
-    """The judged team and the names of the controller processes (their timing counts)."""
+@dataclass(frozen=True)
+class TimingSources:
+    """Whose TimingStats count: the controller processes (statuses, late ticks) and the link
+    processes with their standbys (a command's time from its tick to the radio driver)."""
+
+    controllers: frozenset[str]
+    links: frozenset[str]
+
+
+def team_of(cfg) -> tuple[rules.Team, TimingSources]:
+    """The judged team and the processes whose timing counts."""
     rates = {v: cfg.radios[cfg.radio_of(v)].command_rate_hz for v in cfg.vehicle_names}
-    controllers = frozenset(
-        s.name for s in process_graph(cfg) if s.module == "groundstation.processes.controller"
+    graph = process_graph(cfg)
+    sources = TimingSources(
+        frozenset(s.name for s in graph if s.module == "groundstation.processes.controller"),
+        frozenset(s.name for s in graph if s.module == "groundstation.processes.link"),
     )
-    return rules.Team(cfg.vehicle_names, supervised(cfg), rates), controllers
+    return rules.Team(cfg.vehicle_names, supervised(cfg), rates), sources
 
 
-def take(memory, msg, now: float, cfg, team: rules.Team, controllers) -> rules.Memory:
+def take(memory, msg, now: float, cfg, team: rules.Team, sources: TimingSources) -> rules.Memory:
     """``memory`` after one message from the bus."""
     sup = cfg.supervisor
     if isinstance(msg, VehicleState):
@@ -72,8 +85,11 @@ def take(memory, msg, now: float, cfg, team: rules.Team, controllers) -> rules.M
     elif isinstance(msg, FlightEvent):
         if msg.kind == CUT_EVENT and msg.vehicle in team.vehicles:
             return rules.remember_cuts(memory, {msg.vehicle: f"{msg.source}: {msg.detail}"})
+    elif isinstance(msg, TimingStats) and msg.process in sources.links:
+        if msg.vehicle in team.vehicles:
+            return rules.remember_to_radio(memory, msg, sup.controller_window_s)
     elif isinstance(msg, TimingStats | ControlDiagnostics):
-        ours = isinstance(msg, ControlDiagnostics) or msg.process in controllers
+        ours = isinstance(msg, ControlDiagnostics) or msg.process in sources.controllers
         if ours and msg.vehicle in team.vehicles:
             memory = rules.remember_controller(memory, msg, now, sup.controller_window_s)
             if isinstance(msg, ControlDiagnostics):
@@ -84,7 +100,7 @@ def take(memory, msg, now: float, cfg, team: rules.Team, controllers) -> rules.M
 
 def main(ctx: ProcessContext) -> None:
     cfg = ctx.config
-    team, controllers = team_of(cfg)
+    team, sources = team_of(cfg)
     sub = ctx.bus.subscriber(*(topics.stream_prefix(s) for s in STREAMS))
     memory = rules.Memory()
     level, keys = "", frozenset()
@@ -96,7 +112,7 @@ def main(ctx: ProcessContext) -> None:
         arrived = sub.drain()
         now = ctx.clock.now()  # after the drain: what arrived is not "from the future"
         for msg in arrived:
-            memory = take(memory, msg, now, cfg, team, controllers)
+            memory = take(memory, msg, now, cfg, team, sources)
         j = rules.judge(cfg.supervisor, team, memory, now)
         ctx.pub.publish(
             Verdict(

@@ -123,6 +123,8 @@ class Memory:
     outliers_seen: Mapping[str, int] = field(default_factory=dict)
     outliers_new_s: Mapping[str, float] = field(default_factory=dict)
     controllers: Mapping[str, Controller] = field(default_factory=dict)
+    to_radio_ms: Mapping[str, tuple[tuple[float, float], ...]] = field(default_factory=dict)
+    """Per vehicle, recent (stamp s, ms from the controller's tick to the radio driver)."""
     cut: Mapping[str, str] = field(default_factory=dict)
     hover: Mapping[str, Any] = field(default_factory=dict)  # hover_watch.HoverWatch
     a_model_z: Mapping[str, float] = field(default_factory=dict)  # modelled, m/s^2
@@ -254,6 +256,18 @@ def remember_controller(
         late += ((msg.t_s, msg.late_ticks),)
     new = Controller(statuses, late)
     return replace(memory, controllers={**memory.controllers, msg.vehicle: new})
+
+
+def remember_to_radio(memory: Memory, msg: TimingStats, window_s: float) -> Memory:
+    """A link process's timing of one vehicle: how long the command of the controller's tick
+    took to reach the radio driver (``solve_ms`` of the link's TimingStats,
+    groundstation/processes/link.py), kept for ``window_s``. A command the link's own guard
+    flew (``mocap_to_command_ms`` NaN: no controller tick behind it) is no sample."""
+    if not math.isfinite(msg.mocap_to_command_ms):
+        return memory
+    old = memory.to_radio_ms.get(msg.vehicle, ())
+    new = tuple(s for s in old if s[0] >= msg.t_s - window_s) + ((msg.t_s, msg.solve_ms),)
+    return replace(memory, to_radio_ms={**memory.to_radio_ms, msg.vehicle: new})
 
 
 def remember_cuts(memory: Memory, cut: Mapping[str, str]) -> Memory:

@@ -12,7 +12,8 @@ The rules (docs/safety.md says what each does, its default action, and why):
 - motion capture (rules_mocap.py): staleness, stamps from the future, frame rate, occlusion,
   rejected outliers;
 - team (rules_team.py): heartbeats, radio links (degraded: a warning; dead: the vehicle is
-  lost), batteries (load-compensated), controllers;
+  lost), batteries (load-compensated), controllers, the command latency against the
+  controllers' margin;
   the hover thrust against what should hold the vehicle (hover_watch.py: a calibration that
   does not match the firmware).
 
@@ -36,6 +37,7 @@ from groundstation.safety.memory import (
     remember_heartbeat,
     remember_link,
     remember_state,
+    remember_to_radio,
     tilt_deg,
 )
 from groundstation.safety.rules_vehicle import inside_ellipsoid
@@ -53,6 +55,7 @@ __all__ = [
     "remember_heartbeat",
     "remember_link",
     "remember_state",
+    "remember_to_radio",
     "tilt_deg",
     "worst",
 ]
@@ -91,7 +94,8 @@ class Judgement:
 VEHICLE_RULES = (rules_vehicle.separation, rules_vehicle.geofence, rules_vehicle.tumble)
 MOCAP_RULES = (rules_mocap.staleness, rules_mocap.future_stamps, rules_mocap.health)
 TEAM_RULES = (rules_team.heartbeats, rules_team.links, rules_team.dead_links,
-              rules_team.batteries, rules_team.controllers, hover_watch.hover_thrust)  # fmt: skip
+              rules_team.batteries, rules_team.controllers, rules_team.command_latency,
+              hover_watch.hover_thrust)  # fmt: skip
 
 
 def findings(settings: SupervisorSettings, team: Team, memory: Memory, t_s: float) -> list:

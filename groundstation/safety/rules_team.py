@@ -3,12 +3,15 @@
 Pure functions of (settings, team, memory, t_s) -> [Finding]; ``t_s`` the supervisor's clock
 [s]. Link limits are Crazyswarm2's (crazyflie/config/server.yaml ``warnings.communication``:
 ``max_unicast_latency`` 10 ms, ``min_unicast_ack_rate`` 0.9); battery limits apply to the
-load-compensated open-circuit voltage (memory.remember_link, models/plant/battery.py).
+load-compensated open-circuit voltage (memory.remember_link, models/plant/battery.py). The
+command-latency limit is the controllers' own margin, measured in the simulator with
+``tools.delay_margin`` (docs/runtime.md, "Latency the controllers tolerate").
 """
 
 from __future__ import annotations
 
 import math
+import statistics
 
 from groundstation.safety.actions import LOST, Finding
 
@@ -21,6 +24,8 @@ RAN_OUT = "hover"
 """The fallback plan ran out: the vehicle flies a blind hover input (mpc.py STATUS_HOVER)."""
 MIN_SOLVES = 5
 """Fewer samples in the window say nothing about a failure fraction."""
+MIN_LATENCY_SAMPLES = 5
+"""Link timing reports (10 a second) in the window before the command latency is judged."""
 DEAD_MIN_UNANSWERED = 10
 """Packets sent without an answer before a silent link counts as dead: a link the ground
 sends nothing (a vehicle its onboard commander lands) is quiet, not dead."""
@@ -167,6 +172,40 @@ def controllers(settings, team, memory, t_s) -> list[Finding]:
                     "controller_late",
                     acts.controller_late,
                     f"{v}: {fraction:.0%} of the controller ticks late",
+                    (v,),
+                )
+            )
+    return out
+
+
+def command_latency(settings, team, memory, t_s) -> list[Finding]:
+    """A vehicle whose commands reach its firmware later than its controller tolerates
+    (``actions.command_latency``). The latency from the controller's tick to the firmware is
+    estimated as the median, over ``controller_window_s``, of the link process's time from the
+    tick to the radio driver (memory.remember_to_radio) plus half of cflib's round-trip
+    latency (its 95th percentile, LinkStats.latency_ms; unknown on a link without pings: 0).
+    The controller predicts its state over the ``actuation_delay_s`` it models (4 ms by
+    default); past ``command_latency_max_ms`` (15 ms: where the simulated stack's RMSE
+    doubles, tools.delay_margin) the stack starts to oscillate vertically, so the default
+    lands the vehicle before the oscillation grows."""
+    out, limit = [], settings.command_latency_max_ms
+    for v in team.vehicles:
+        recent = [
+            ms for t, ms in memory.to_radio_ms.get(v, ()) if t >= t_s - settings.controller_window_s
+        ]
+        if len(recent) < MIN_LATENCY_SAMPLES:
+            continue
+        ground = statistics.median(recent)
+        link = memory.links.get(v)
+        rtt = link.latency_ms if link is not None and math.isfinite(link.latency_ms) else 0.0
+        if ground + rtt / 2.0 > limit:
+            out.append(
+                Finding(
+                    "command_latency",
+                    settings.actions.command_latency,
+                    f"{v}: command latency about {ground + rtt / 2.0:.1f} ms (tick to radio "
+                    f"{ground:.1f} ms, half the link's {rtt:.1f} ms round trip) "
+                    f"> {limit:g} ms the controllers tolerate",
                     (v,),
                 )
             )

@@ -190,6 +190,7 @@ BAD_FILES = {
     "link_dead_nan": ("supervisor.link_dead_s", "NaN"),
     "link_dead_too_long": ("supervisor.link_dead_s", "<= 5.0"),
     "link_dead_ratio_above_warning": ("supervisor.link_dead_ack_ratio", "link_min_ack_ratio"),
+    "command_latency_below_modelled": ("supervisor.command_latency_max_ms", "actuation_delay_s"),
     "mocap_stale_below_frame": ("supervisor.mocap_stale_s", "mocap frame"),
     "tcp_off_loopback_without_curve": ("bus.curve", "not a loopback"),
     "curve_key_missing": ("bus.curve.server_public_key_file", "not found"),

@@ -30,18 +30,19 @@ def state(vehicle="cf1", t_s=1.0):
 
 
 def test_the_team_comes_from_the_config():
-    team, controllers = supervisor.team_of(CFG)
+    team, sources = supervisor.team_of(CFG)
     assert team.vehicles == ("cf1", "cf2", "cf3")
     assert team.command_rate_hz == {"cf1": 400.0, "cf2": 400.0, "cf3": 200.0}
-    assert controllers == {"ctl-radio_a", "ctl-radio_b", "ctl-radio_c"}
+    assert sources.controllers == {"ctl-radio_a", "ctl-radio_b", "ctl-radio_c"}
+    assert "link-radio_a" in sources.links and "link-radio_a-standby" in sources.links
     assert team.processes["mocap"] is True and "supervisor" not in team.processes
 
 
 def test_take_dispatches_by_type_and_ignores_strangers():
-    team, controllers = supervisor.team_of(CFG)
+    team, sources = supervisor.team_of(CFG)
     mem = rules.Memory()
-    mem = supervisor.take(mem, state("cf1", 1.0), 1.0, CFG, team, controllers)
-    mem = supervisor.take(mem, state("cf9", 1.0), 1.0, CFG, team, controllers)
+    mem = supervisor.take(mem, state("cf1", 1.0), 1.0, CFG, team, sources)
+    mem = supervisor.take(mem, state("cf9", 1.0), 1.0, CFG, team, sources)
     assert set(mem.states) == {"cf1"}
     link_timing = m.TimingStats(
         t_s=1.0,
@@ -54,10 +55,14 @@ def test_take_dispatches_by_type_and_ignores_strangers():
         mocap_to_command_ms=math.nan,
         status="ok",
     )
-    mem = supervisor.take(mem, link_timing, 1.0, CFG, team, controllers)
+    mem = supervisor.take(mem, link_timing, 1.0, CFG, team, sources)
     assert "cf1" not in mem.controllers  # not a controller's timing
+    assert mem.to_radio_ms == {}  # a command the link's guard flew: no tick behind it
+    from_tick = m.TimingStats(**{**vars(link_timing), "mocap_to_command_ms": 9.0})
+    mem = supervisor.take(mem, from_tick, 1.0, CFG, team, sources)
+    assert mem.to_radio_ms == {"cf1": ((1.0, 0.1),)} and "cf1" not in mem.controllers
     ctl_timing = m.TimingStats(**{**vars(link_timing), "process": "ctl-radio_a"})
-    mem = supervisor.take(mem, ctl_timing, 1.0, CFG, team, controllers)
+    mem = supervisor.take(mem, ctl_timing, 1.0, CFG, team, sources)
     assert mem.controllers["cf1"].late == ((1.0, 9),)
     stats = m.LinkStats(
         t_s=1.0,
@@ -71,7 +76,7 @@ def test_take_dispatches_by_type_and_ignores_strangers():
         battery_v=4.0,
         thrust_n=0.0,
     )
-    mem = supervisor.take(mem, stats, 1.0, CFG, team, controllers)
+    mem = supervisor.take(mem, stats, 1.0, CFG, team, sources)
     assert mem.battery["cf2"].ocv_v > 4.0
     cut = m.FlightEvent(
         t_s=1.0,
@@ -89,8 +94,8 @@ def test_take_dispatches_by_type_and_ignores_strangers():
         vehicle="cf1",
         detail="takeover",
     )
-    mem = supervisor.take(mem, other, 1.0, CFG, team, controllers)
-    mem = supervisor.take(mem, cut, 1.0, CFG, team, controllers)
+    mem = supervisor.take(mem, other, 1.0, CFG, team, sources)
+    mem = supervisor.take(mem, cut, 1.0, CFG, team, sources)
     assert mem.cut == {"cf3": "link-radio_b: controller silent"}
 
 
@@ -110,10 +115,10 @@ def test_a_malformed_newest_frame_does_not_hide_the_good_state(tmp_path):
         pub.send_raw(topics.frame(b"state/cf1", b"\x93garbage"))
         pub.send_raw(topics.frame(b"state/cf1", codec.encode(state("cf2", 1.1))))  # misplaced
         time.sleep(0.2)
-        team, controllers = supervisor.team_of(CFG)
+        team, sources = supervisor.team_of(CFG)
         mem = rules.Memory()
         for msg in sub.drain():
-            mem = supervisor.take(mem, msg, 1.05, CFG, team, controllers)
+            mem = supervisor.take(mem, msg, 1.05, CFG, team, sources)
         assert mem.states["cf1"].t_s == 1.0 and "cf2" not in mem.states
         assert sub.counts.malformed == 1 and sub.counts.misplaced == 1
     finally:
