@@ -33,21 +33,21 @@ ROLE_COLOUR = {"top": "C0", "centre": "C1", "bottom": "C2"}
 
 
 def plant_name(campaign) -> str:
-    """The plant a campaign flies: its ``plant_profile``, or the default truth plant."""
-    return campaign.plant_profile or "truth (default)"
+    """The plant a campaign flies: its ``plant_profile``, or ``truth`` (the default plant)."""
+    return campaign.plant_profile or "truth"
 
 
 def campaign_figures(result, aggs: list[Aggregate], out_dir: Path, prefix: str = "") -> dict:
     """Write every figure the campaign's studies call for; returns key -> path."""
     out_dir = Path(out_dir)
     paths = {}
-    on_plant = f"plant {plant_name(result.campaign)}"
+    on_plant = f"plant: {plant_name(result.campaign)}"
     for st in result.campaign.studies:
         if st.vary != "all" and len(st.variants) > 1:
             rows = [a for a in aggs if a.study == st.name and a.role == st.vary]
             if rows:
                 path = out_dir / f"{prefix}{st.name}.png"
-                title = f"{st.title or st.name} ({on_plant})"
+                title = f"{st.title or st.name}; {on_plant}"
                 study_figure(rows, st.variants, title, st.vary, path)
                 paths[st.name] = path
         if st.time_history:
@@ -67,7 +67,7 @@ def campaign_figures(result, aggs: list[Aggregate], out_dir: Path, prefix: str =
                 path = out_dir / f"{prefix}{st.name}_time_history.png"
                 roles = {v.vehicle: v.role for v in record.vehicles.values()}
                 variant = LABEL.get(st.time_history, st.time_history)
-                title = f"{record.formation}, {variant}, {on_plant}"
+                title = f"{record.formation}, {variant}; {on_plant}"
                 time_history_figure(result.out_dir / record.log_dir, roles, title, path)
                 paths[f"{st.name}_time_history"] = path
     return paths

@@ -220,8 +220,8 @@ def test_every_figure_title_names_the_plant(tmp_path, monkeypatch):
     other = replace(result, campaign=replace(result.campaign, plant_profile="delayed_wake"))
     figures.campaign_figures(other, aggs, tmp_path / "figs")
     assert titles == [
-        "centre (plant truth (default))",
-        "centre (plant delayed_wake)",
+        "centre; plant: truth",
+        "centre; plant: delayed_wake",
     ]
 
 
