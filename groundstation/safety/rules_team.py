@@ -185,9 +185,9 @@ def command_latency(settings, team, memory, t_s) -> list[Finding]:
     tick to the radio driver (memory.remember_to_radio) plus half of cflib's round-trip
     latency (its 95th percentile, LinkStats.latency_ms; unknown on a link without pings: 0).
     The controller predicts its state over the ``actuation_delay_s`` it models (4 ms by
-    default); past ``command_latency_max_ms`` (15 ms: where the simulated stack's RMSE
-    doubles, tools.delay_margin) the stack starts to oscillate vertically, so the default
-    lands the vehicle before the oscillation grows."""
+    default); ``command_latency_max_ms`` (15 ms) is the largest latency at which the
+    simulated stack's RMSE stayed within 2x of its 4 ms figure (tools.delay_margin; from
+    30 ms it oscillates vertically), so the default lands the vehicle past it."""
     out, limit = [], settings.command_latency_max_ms
     for v in team.vehicles:
         recent = [
