@@ -230,7 +230,7 @@ class SupervisorSettings:
     solver_fail_max_fraction: float = bounded(0.2, ge=0.0, le=1.0, doc="failed solves fraction")
     late_tick_max_fraction: float = bounded(0.5, ge=0.0, le=1.0, doc="late ticks fraction")
     command_latency_max_ms: float = bounded(
-        15.0, gt=0.0, le=1000.0, doc="tick to firmware latency the controllers tolerate, ms"
+        30.0, gt=0.0, le=1000.0, doc="tick to firmware latency: the stack oscillates, ms"
     )
     actions: SupervisorActions = bounded(SupervisorActions(), doc="each rule's action")
     battery: BatteryLimits = bounded(BatteryLimits(), doc="battery limits")

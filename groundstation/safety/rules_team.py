@@ -4,7 +4,7 @@ Pure functions of (settings, team, memory, t_s) -> [Finding]; ``t_s`` the superv
 [s]. Link limits are Crazyswarm2's (crazyflie/config/server.yaml ``warnings.communication``:
 ``max_unicast_latency`` 10 ms, ``min_unicast_ack_rate`` 0.9); battery limits apply to the
 load-compensated open-circuit voltage (memory.remember_link, models/plant/battery.py). The
-command-latency limit is the controllers' own margin, measured in the simulator with
+command-latency limit comes from the controllers' margin, measured in the simulator with
 ``tools.delay_margin`` (docs/runtime.md, "Latency the controllers tolerate").
 """
 
@@ -185,9 +185,11 @@ def command_latency(settings, team, memory, t_s) -> list[Finding]:
     tick to the radio driver (memory.remember_to_radio) plus half of cflib's round-trip
     latency (its 95th percentile, LinkStats.latency_ms; unknown on a link without pings: 0).
     The controller predicts its state over the ``actuation_delay_s`` it models (4 ms by
-    default); ``command_latency_max_ms`` (15 ms) is the largest latency at which the
-    simulated stack's RMSE stayed within 2x of its 4 ms figure (tools.delay_margin; from
-    30 ms it oscillates vertically), so the default lands the vehicle past it."""
+    default). In the simulated two-stack (tools.delay_margin) the RMSE stays within 2x of its
+    4 ms figure up to 15 ms, the stack oscillates vertically from 30 ms and flies off at
+    60 ms; ``command_latency_max_ms`` (30 ms) lands the vehicle at the oscillation's onset.
+    Under it the radio link rule warns from 10 ms; two vehicles sharing a Crazyradio at
+    200 Hz fly cleanly at about 16 ms (cflib's round trip 21-26 ms)."""
     out, limit = [], settings.command_latency_max_ms
     for v in team.vehicles:
         recent = [

@@ -165,30 +165,30 @@ def to_radio(mem, vehicle, ms, t0=10.0, n=10, period_s=0.1, guard=False):
 
 
 def test_a_command_latency_past_the_controllers_margin_lands_that_vehicle():
-    assert SUP.command_latency_max_ms == 15.0 and SUP.actions.command_latency == "land"
+    assert SUP.command_latency_max_ms == 30.0 and SUP.actions.command_latency == "land"
     quick, t = to_radio(healthy(), "cf2", 6.0)
-    quick = rules.remember_link(quick, link("cf2", t, latency_ms=16.0), t, SUP)  # 6 + 8 ms
+    quick = rules.remember_link(quick, link("cf2", t, latency_ms=40.0), t, SUP)  # 6 + 20 ms
     j = judge(fresh(quick, t), t)
-    assert j.actions == ("ok", "warn", "ok") and "link latency 16.0 ms" in j.reasons[0]
+    assert j.actions == ("ok", "warn", "ok") and "link latency 40.0 ms" in j.reasons[0]
     assert not any("command latency" in r for r in j.reasons)  # the link rule's warning only
-    slow = rules.remember_link(quick, link("cf2", t, latency_ms=20.0), t, SUP)  # 6 + 10 ms
+    slow = rules.remember_link(quick, link("cf2", t, latency_ms=50.0), t, SUP)  # 6 + 25 ms
     j = judge(fresh(slow, t), t)
     assert j.actions == ("ok", "land", "ok"), j.reasons
-    said = "cf2: command latency about 16.0 ms (tick to radio 6.0 ms, half the link's 20.0 ms"
+    said = "cf2: command latency about 31.0 ms (tick to radio 6.0 ms, half the link's 50.0 ms"
     assert any(r.startswith(said) for r in j.reasons), j.reasons
-    far, t = to_radio(healthy(), "cf1", 16.0)  # no round trip known (mock link): 0
+    far, t = to_radio(healthy(), "cf1", 31.0)  # no round trip known (mock link): 0
     assert judge(fresh(far, t), t).actions == ("land", "ok", "ok")
 
 
 def test_the_command_latency_wants_recent_controller_commands():
-    few, t = to_radio(healthy(), "cf1", 30.0, n=rules_team.MIN_LATENCY_SAMPLES - 1)
+    few, t = to_radio(healthy(), "cf1", 40.0, n=rules_team.MIN_LATENCY_SAMPLES - 1)
     assert judge(fresh(few, t), t).level == "ok"  # too few reports to judge
-    guard, t = to_radio(healthy(), "cf1", 30.0, guard=True)
+    guard, t = to_radio(healthy(), "cf1", 40.0, guard=True)
     assert guard.to_radio_ms == {} and judge(fresh(guard, t), t).level == "ok"  # the guard's
-    old, t = to_radio(healthy(), "cf1", 30.0)
+    old, t = to_radio(healthy(), "cf1", 40.0)
     later = t + SUP.controller_window_s + 0.05  # the link stopped reporting: not this rule's
     assert judge(fresh(old, later), later).level == "ok"
-    mixed, t = to_radio(healthy(), "cf1", 30.0, n=4)
+    mixed, t = to_radio(healthy(), "cf1", 40.0, n=4)
     mixed, t = to_radio(mixed, "cf1", 2.0, t0=t + 0.1, n=6)  # a burst, then quick again
     assert judge(fresh(mixed, t), t).level == "ok"  # the median
 
