@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from groundstation.loop.descent import EVADE_SPEED_M_S, LandingReference
-from groundstation.loop.link_guard import column_clear
+from groundstation.loop.link_guard import column_clear, nobody_above
 from groundstation.loop.modes import control_mode, on_floor
 
 _STATUS = {"ok": "ok", "late": "ok", "fallback_plan": "fallback_plan"}
@@ -85,7 +85,10 @@ class VehicleLoop:
     """The per-tick logic of one vehicle, without sockets or clocks (time comes in).
 
     ``leave_xy`` [m] is the sideways move that takes the vehicle out of the stack before a
-    descent (pad minus slot); ``floor_z_m`` the height it lands at."""
+    descent (pad minus slot), made only when another vehicle is above or below it within
+    ``column_radius_m`` (a vehicle still over its pad, or already out, would be taken as far
+    again: a five-stack aborted in its climb went from its pads at y = +-0.8 m to +-1.56 m,
+    past the geofence); ``floor_z_m`` the height it lands at."""
 
     def __init__(
         self,
@@ -215,7 +218,10 @@ class VehicleLoop:
         self.latched = "descend"
         if self.landing is None:
             speed = EVADE_SPEED_M_S if evade else math.nan
-            self.landing = LandingReference(x[:3].copy(), self.leave_xy, self.floor_z_m, t_s,
+            r = self.column_radius_m
+            stacked = not (nobody_above(x, neighbours, r) and column_clear(x, neighbours, r))
+            leave = self.leave_xy if stacked else np.zeros(2)  # alone in its column: in place
+            self.landing = LandingReference(x[:3].copy(), leave, self.floor_z_m, t_s,
                                             leave_speed_m_s=speed)  # fmt: skip
         elif evade:
             self.landing = self.landing.evade(x, t_s)

@@ -34,9 +34,10 @@ def test_evade_turns_the_rest_of_a_slow_leave_fast_and_keeps_its_end():
 def test_the_loop_evades_on_the_action_and_speeds_up_a_landing_in_progress(loop):  # noqa: F811
     assert control_mode("trajectory", True, "evade", "land") == "descend"
     lp, ctrl, _ = loop
-    lp.tick(10.0, obs(z=1.2), [], "trajectory", 5.0, True, "land")
+    below = [obs(z=1.0).x]  # in its column
+    lp.tick(10.0, obs(z=1.2), below, "trajectory", 5.0, True, "land")
     slow_end = lp.landing.left_at_s
-    lp.tick(10.2, obs(z=1.2, t_s=10.2), [], "abort", 5.0, True, "evade")
+    lp.tick(10.2, obs(z=1.2, t_s=10.2), below, "abort", 5.0, True, "evade")
     assert lp.landing.evading and lp.landing.left_at_s < slow_end - 1.0
     ref = ctrl.calls[-1][1]
     assert ref[-1, 0] > ref[0, 0] and np.allclose(ref[:, 2], 1.2), "sideways, at its height"

@@ -112,8 +112,8 @@ class FakeController:
         return state, out
 
 
-def obs(z=1.0, t_s=10.0, vz=0.0, x=0.0):
-    return Observation(t_s, np.array([x, 0.0, z, 0.0, 0.0, vz, *LEVEL]))
+def obs(z=1.0, t_s=10.0, vz=0.0, x=0.0, y=0.0):
+    return Observation(t_s, np.array([x, y, z, 0.0, 0.0, vz, *LEVEL]))
 
 
 @pytest.fixture
@@ -151,7 +151,8 @@ def test_loop_holds_where_the_hold_began(loop):
 
 def test_loop_leaves_the_stack_then_descends_and_cuts_on_the_floor(loop):
     lp, ctrl, _ = loop
-    tick = lp.tick(10.0, obs(z=1.2), [], "trajectory", 5.0, True, None)  # verdict lapsed
+    below = [obs(z=1.0).x]  # in its column: it must leave before descending
+    tick = lp.tick(10.0, obs(z=1.2), below, "trajectory", 5.0, True, None)  # verdict lapsed
     assert tick.mode == "descend" and tick.status == "failsafe"
     ref = ctrl.calls[-1][1]
     assert ref[0, 2] == pytest.approx(1.2) and ref[-1, 0] > 0.0, "sideways first"
@@ -170,6 +171,20 @@ def test_loop_leaves_the_stack_then_descends_and_cuts_on_the_floor(loop):
     assert not lp.touched_down, "forgotten once the flight is over"
 
 
+def test_a_vehicle_alone_in_its_column_lands_where_it_is(loop):
+    """No second leave: a vehicle still over its pad (an abort in the climb) or out of the
+    stack would be moved as far again from where it is (past the geofence, seen)."""
+    lp, ctrl, _ = loop
+    aside = [obs(z=1.2, y=0.4).x, obs(z=0.9, y=-0.4).x]  # neighbours, none in its column
+    lp.tick(10.0, obs(z=0.6), aside, "abort", 5.0, True, "ok")
+    ref = ctrl.calls[-1][1]
+    assert np.allclose(ref[:, :2], 0.0) and ref[-1, 2] < 0.6, "straight down"
+    above = VehicleLoop(FakeController(), lp.reference, 0.0, "land", own_stale_s=0.15,
+                        leave_xy=(0.4, 0.0))  # fmt: skip
+    above.tick(10.0, obs(z=0.6), [obs(z=0.9, x=0.1).x], "abort", 5.0, True, "ok")
+    assert above.controller.calls[-1][1][-1, 0] > 0.0, "one above it: it leaves the column"
+
+
 def test_a_landing_that_never_reaches_the_floor_ends_in_a_failsafe_cut(loop):
     lp, _, _ = loop
     lp.tick(10.0, obs(z=1.2), [], "abort", 5.0, True, "ok")
@@ -181,7 +196,7 @@ def test_a_landing_that_never_reaches_the_floor_ends_in_a_failsafe_cut(loop):
 def test_loop_descends_only_once_nobody_is_below(loop):
     lp, ctrl, _ = loop
     below = obs(z=0.8, x=0.45).x  # where this vehicle's sideways move ends, lower
-    lp.tick(10.0, obs(z=1.2), [below], "abort", 5.0, True, "ok")
+    lp.tick(10.0, obs(z=1.2), [obs(z=0.6).x, below], "abort", 5.0, True, "ok")  # stacked
     lp.tick(20.0, obs(z=1.2, x=0.4, t_s=20.0), [below], "abort", 5.0, True, "ok")
     ref = ctrl.calls[-1][1]
     assert np.allclose(ref[:, 2], 1.2), "holds its height while a vehicle is below"
