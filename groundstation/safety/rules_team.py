@@ -207,7 +207,7 @@ def command_latency(settings, team, memory, t_s) -> list[Finding]:
                     settings.actions.command_latency,
                     f"{v}: command latency about {ground + rtt / 2.0:.1f} ms (tick to radio "
                     f"{ground:.1f} ms, half the link's {rtt:.1f} ms round trip) "
-                    f"> {limit:g} ms the controllers tolerate",
+                    f"> {limit:g} ms (supervisor.command_latency_max_ms)",
                     (v,),
                 )
             )
