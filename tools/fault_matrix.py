@@ -182,6 +182,7 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)  # fmt: skip
         return 2
     root = args.run_root or Path(tempfile.mkdtemp(prefix="fault-matrix-"))
+    root.mkdir(parents=True, exist_ok=True)
     rows = []
     for run in range(args.runs):
         for name in names:

@@ -235,6 +235,12 @@ def column_clear(x: np.ndarray, others: list[np.ndarray], radius_m: float) -> bo
     return True
 
 
+def stacked(x: np.ndarray, others: list[np.ndarray], radius_m: float) -> bool:
+    """Another vehicle above or below ``x`` within ``radius_m`` horizontally: a landing from
+    ``x`` leaves the column sideways first (alone in its column, it descends in place)."""
+    return not (nobody_above(x, others, radius_m) and column_clear(x, others, radius_m))
+
+
 class LinkGuard:
     """The guard of every vehicle of one link process (pure: time and inputs come in)."""
 
@@ -443,9 +449,8 @@ class LinkGuard:
         if math.isnan(g.z_ref_m):
             g.z_ref_m = float(x[2])
         if g.xy_ref is None:
-            r = s.column_radius_m
-            stacked = not (nobody_above(x, others, r) and column_clear(x, others, r))
-            dx, dy = self.leave_xy.get(vehicle, (0.0, 0.0)) if stacked else (0.0, 0.0)
+            in_column = stacked(x, others, s.column_radius_m)
+            dx, dy = self.leave_xy.get(vehicle, (0.0, 0.0)) if in_column else (0.0, 0.0)
             g.xy_ref = (float(x[0]) + dx, float(x[1]) + dy)
         off = math.hypot(g.xy_ref[0] - x[0], g.xy_ref[1] - x[1])
         g.left = g.left or off < s.leave_tolerance_m

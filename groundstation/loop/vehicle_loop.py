@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from groundstation.loop.descent import EVADE_SPEED_M_S, LandingReference
-from groundstation.loop.link_guard import column_clear, nobody_above
+from groundstation.loop.link_guard import column_clear, stacked
 from groundstation.loop.modes import control_mode, on_floor
 
 _STATUS = {"ok": "ok", "late": "ok", "fallback_plan": "fallback_plan"}
@@ -218,9 +218,8 @@ class VehicleLoop:
         self.latched = "descend"
         if self.landing is None:
             speed = EVADE_SPEED_M_S if evade else math.nan
-            r = self.column_radius_m
-            stacked = not (nobody_above(x, neighbours, r) and column_clear(x, neighbours, r))
-            leave = self.leave_xy if stacked else np.zeros(2)  # alone in its column: in place
+            in_column = stacked(x, neighbours, self.column_radius_m)
+            leave = self.leave_xy if in_column else np.zeros(2)
             self.landing = LandingReference(x[:3].copy(), leave, self.floor_z_m, t_s,
                                             leave_speed_m_s=speed)  # fmt: skip
         elif evade:
