@@ -1,5 +1,7 @@
 """The KNODE-DW residual each vehicle's controller flies with, loaded from its model file once
-per process (a missing or broken file is a SetupError naming the vehicle)."""
+per process (a missing or broken file is a SetupError naming the vehicle). A residual only
+completes the DW term it was trained on (``models.knode.constants``): a controller whose DW
+constants (``downwash_set``, ``downwash_file``) differ from the residual's is refused too."""
 
 from __future__ import annotations
 
@@ -31,6 +33,23 @@ def _residual_of(vehicle: str, settings) -> knode.KnodeResidual | None:
             f"or set controllers.{vehicle}.knode_model)"
         )
     try:
-        return _residual(str(path))
+        residual = _residual(str(path))
+        trained = knode.trained_downwash(residual)
     except knode.KnodeModelError as exc:
         raise SetupError(f"{vehicle}: {exc}") from None
+    except ValueError as exc:  # a malformed constants record
+        raise SetupError(f"{vehicle}: {path.with_suffix('.json')}: {exc}") from None
+    flies = settings.downwash_params()
+    if not knode.same_constants(trained, flies):
+        table = (
+            f"the table {settings.downwash_file}"
+            if settings.downwash_file
+            else (f"the {settings.downwash_set} set")
+        )
+        raise SetupError(
+            f"{vehicle}: the KNODE-DW residual {path} was trained on the DW constants of "
+            f"{knode.trained_on(residual)} ({knode.describe(trained)}), and the controller "
+            f"flies {table} ({knode.describe(flies)}): retrain it on those "
+            f"(python -m tools.knode.per_plant --downwash-file ...) or fly dw_mpc"
+        )
+    return residual

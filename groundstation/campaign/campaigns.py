@@ -53,6 +53,9 @@ class Study:
     paper: PaperStudy = bounded("", doc="the paper's study this reproduces (report)")
     time_history: str = bounded("", doc="variant whose first trial is plotted over time")
     downwash_file: str = bounded("", doc="DW table the varied roles' controllers use")
+    downwash_knode_model: str = bounded(
+        "", doc="KNODE-DW residual trained on downwash_file's constants, for the varied roles"
+    )
 
 
 @dataclass(frozen=True)
@@ -112,6 +115,7 @@ class TrialSpec:
     knode_model: str = ""  # KNODE-DW residual of every knode variant ("": the config's)
     downwash_file: str = ""  # the study's DW table ("": the scenario's constants)
     downwash_roles: tuple[str, ...] = ()  # the roles that fly it
+    downwash_knode_model: str = ""  # their KNODE-DW residual, trained on the table
 
     @property
     def case(self) -> tuple[str, str, str]:
@@ -129,6 +133,8 @@ class TrialSpec:
                 files.append((self.scenario_path.parent / base).resolve())
         files += [f for toml in list(files) for f in _controller_files(toml)]
         files += [Path(f) for f in (self.knode_model, self.downwash_file) if f]
+        if self.downwash_knode_model:
+            files += [Path(self.downwash_knode_model).with_suffix(s) for s in (".npz", ".json")]
         digest = hashlib.sha256()
         for f in files:
             digest.update(f.read_bytes() if f.is_file() else b"missing")
@@ -137,6 +143,7 @@ class TrialSpec:
                 (self.controllers, self.seed, self.overrides, self.error, self.code)
                 + ((self.knode_model,) if self.knode_model else ())
                 + ((self.downwash_file, self.downwash_roles) if self.downwash_file else ())
+                + ((self.downwash_knode_model,) if self.downwash_knode_model else ())
             ).encode()
         )
         return digest.hexdigest()[:16]
@@ -187,6 +194,17 @@ def load_campaign(path: str | Path) -> Campaign:
         if study.downwash_file:
             table = checked_table(path, f"{key}.downwash_file", study.downwash_file)
             studies[i] = replace(study, downwash_file=str(table))
+        if study.downwash_knode_model:
+            model = _checked_knode(path, f"{key}.downwash_knode_model", study, studies[i])
+            studies[i] = replace(studies[i], downwash_knode_model=str(model))
+        knode_variants = [v for v in study.variants if "knode" in v]
+        if study.downwash_file and knode_variants and not study.downwash_knode_model:
+            raise ConfigError(
+                path,
+                f"{key}.variants",
+                f"{knode_variants[0]} on downwash_file needs downwash_knode_model (a KNODE-DW "
+                "residual completes only the DW constants it was trained on)",
+            )
     plant = raw.plant
     if raw.plant_profile:
         try:
@@ -220,6 +238,35 @@ def scenario_path(campaign: Campaign, name: str) -> Path:
     if name.endswith(".toml") or "/" in name:
         return (campaign.path.parent / name).resolve()
     return campaign.scenario_dir / f"{name}.toml"
+
+
+def _checked_knode(path: Path, key: str, study: Study, resolved: Study) -> Path:
+    """A study's ``downwash_knode_model`` (relative to the campaign file), read and checked
+    against its ``downwash_file``: a residual completes only the DW constants it was trained
+    on (models.knode.constants), so a model trained on others is refused here, not in each
+    trial."""
+    from models import knode
+    from models.downwash_table import controller_downwash
+    from models.knode.constants import TRAINED_SET
+
+    if not study.downwash_file:
+        raise ConfigError(path, key, "needs the study's downwash_file (the table it completes)")
+    model = (path.parent / study.downwash_knode_model).resolve()
+    try:
+        residual = knode.load_knode(model)
+        trained = knode.trained_downwash(residual)
+    except (knode.KnodeModelError, ValueError) as exc:
+        hint = "python -m tools.knode.per_plant --plant <plant> --downwash-file <table>"
+        raise ConfigError(path, key, f"{exc} (train it: {hint})") from None
+    table = controller_downwash(TRAINED_SET, Path(resolved.downwash_file))
+    if not knode.same_constants(trained, table):
+        raise ConfigError(
+            path,
+            key,
+            f"{model.name} was trained on {knode.trained_on(residual)} "
+            f"({knode.describe(trained)}), not on downwash_file ({knode.describe(table)})",
+        )
+    return model.with_suffix(".npz")
 
 
 def expand(campaign: Campaign) -> list[TrialSpec]:
@@ -260,6 +307,7 @@ def expand(campaign: Campaign) -> list[TrialSpec]:
                             knode_model=campaign.knode_model,
                             downwash_file=study.downwash_file,
                             downwash_roles=_varied(study, loaded) if study.downwash_file else (),
+                            downwash_knode_model=study.downwash_knode_model,
                         )
                     )
     return specs
@@ -343,4 +391,7 @@ def flight_config(spec: TrialSpec):
         if role in spec.downwash_roles:  # the study's identified DW constants
             table = Path(spec.downwash_file)
             controllers[vehicle] = replace(controllers[vehicle], downwash_file=table)
+            if spec.downwash_knode_model:  # and the residual trained on them
+                model = spec.downwash_knode_model
+                controllers[vehicle] = replace(controllers[vehicle], knode_model=model)
     return scenario, replace(config, controllers=controllers)

@@ -20,6 +20,13 @@ Weights live in ``<name>.npz`` (arrays only, loaded with ``allow_pickle=False``)
 settings and metrics, data, seed). Loading never executes code from either file.
 """
 
+from models.knode.constants import (
+    constants_record,
+    describe,
+    same_constants,
+    trained_downwash,
+    trained_on,
+)
 from models.knode.files import TRAINED_DIR, default_model_path, load_knode, save_knode
 from models.knode.residual import (
     BRANCH_OUTPUTS,
@@ -50,9 +57,14 @@ __all__ = [
     "KnodeModelError",
     "KnodeResidual",
     "architecture",
+    "constants_record",
+    "describe",
     "default_model_path",
     "from_arrays",
     "init_residual",
     "load_knode",
+    "same_constants",
     "save_knode",
+    "trained_downwash",
+    "trained_on",
 ]

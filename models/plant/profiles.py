@@ -50,6 +50,9 @@ def load_profile(name: str) -> dict[str, Any]:
     return table
 
 
-def knode_model_path(name: str, seed: int = 0) -> Path:
-    """The KNODE-DW residual trained on this plant (tools/knode/per_plant.py), by seed."""
-    return TRAINED_DIR / f"knode_dw_{name}_s{seed}.npz"
+def knode_model_path(name: str, seed: int = 0, downwash_file: str | Path = "") -> Path:
+    """The KNODE-DW residual trained on this plant (tools/knode/per_plant.py), by seed; with
+    ``downwash_file``, the one trained on that identified table's DW constants
+    (``knode_dw_<plant>_on_<table stem>_s<seed>``)."""
+    on = f"_on_{Path(downwash_file).stem}" if downwash_file else ""
+    return TRAINED_DIR / f"knode_dw_{name}{on}_s{seed}.npz"

@@ -295,8 +295,9 @@ class MocapSettings:
     dropout_probability: float = bounded(0.0, ge=0.0, le=1.0)
     velocity_cutoff_hz: float = bounded(20.0, gt=0.0, doc="ground-side velocity filter")
     misaligned: tuple[str, ...] = bounded(
-        (), doc="vehicles whose rigid body is defined with its x axis 90 deg (about body z) "
-        "off the Crazyflie's forward: the dry-run of a wrongly defined body"
+        (),
+        doc="vehicles whose rigid body is defined with its x axis 90 deg (about body z) "
+        "off the Crazyflie's forward: the dry-run of a wrongly defined body",
     )
 
 

@@ -115,3 +115,27 @@ def test_the_actuator_model_delays_and_lags_the_thrust():
     np.testing.assert_allclose(applied[after, 0][5:500], want[5:500], atol=2e-3)
     assert np.all(applied[(t > 1.0) & (t < 1.01), 1] == 0)  # rates only delayed
     assert np.all(applied[t > 1.011, 1] == 1)
+
+
+def test_training_on_an_identified_table_records_and_uses_its_constants(flights, tmp_path):
+    from models.downwash_table import DownwashTable, FitProvenance, table_text
+    from models.knode import trained_downwash
+    from models.params import DragSet
+
+    table = tmp_path / "dw.toml"
+    table.write_text(table_text(DownwashTable(DragSet(0.5, 0.07), None, FitProvenance())))
+    plain = TrainSettings(epochs=1, seed=3, motor_time_constant_s=0.0)
+    on_table = TrainSettings(epochs=1, seed=3, motor_time_constant_s=0.0, downwash_file=str(table))
+    _, meta = train(flights[:2], flights[2:], plain, progress=False)
+    model, meta_t = train(flights[:2], flights[2:], on_table, progress=False)
+    record = meta_t["training"]["dw_constants"]
+    assert (record["drag_coefficient"], record["spread"], record["table"]) == (
+        0.5,
+        0.07,
+        str(table),
+    )
+    assert meta["training"]["dw_constants"]["table"] == ""
+    npz, _ = save_knode(model, tmp_path / "m")
+    assert trained_downwash(load_knode(npz)).drag == DragSet(0.5, 0.07)
+    dw, dw_t = (m["metrics"]["one_step"]["validation"]["dw"]["loss"] for m in (meta, meta_t))
+    assert dw_t != pytest.approx(dw, rel=1e-3)  # the physics term flew the table's C_D

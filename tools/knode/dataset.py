@@ -27,6 +27,7 @@ from groundstation.control.settings import NOMINAL_COMMAND_DELAY_S, NOMINAL_MOTO
 from models import params
 from models.downwash import flow_frame_np
 from models.flightlog import FlightLog, read_flight_log
+from models.params import DownwashParams
 from models.rotation import rotation_np
 
 SOURCE_PREFERENCE = ("plant", "mocap", "replay")
@@ -227,13 +228,15 @@ def flight_samples(
     min_gate: float = 1e-6,
     min_altitude_m: float = MIN_ALTITUDE_M,
     actuator: ActuatorModel | None = None,
+    dw: DownwashParams | None = None,
 ) -> Samples | None:
     """One-step samples of the learning vehicles of one flight (default: every vehicle that is
     ever below another); only samples with a pair gate above ``min_gate`` are kept, the others
     carry no information about the residual, and only above ``min_altitude_m`` (ground effect
-    and floor contact are not downwash)."""
+    and floor contact are not downwash). ``dw``: the constants whose gates decide (default:
+    the controller set)."""
     tracks = resample_flight(log, dt, source, actuator=actuator)
-    dw = params.downwash("controller")
+    dw = dw or params.downwash("controller")
     parts = []
     for v, tr in tracks.items():
         if vehicles is not None and v not in vehicles:
@@ -279,6 +282,7 @@ def load_samples(
     source: str | None = None,
     min_altitude_m: float = MIN_ALTITUDE_M,
     actuator: ActuatorModel | None = None,
+    dw: DownwashParams | None = None,
 ) -> tuple[Samples, dict[str, float]]:
     """Samples of several flights; returns them and the sample period used per flight."""
     parts, periods = [], {}
@@ -289,7 +293,8 @@ def load_samples(
             period = sample_period(log, v, choose_source(log, v, source))
         else:
             period = dt
-        s = flight_samples(log, period, source, min_altitude_m=min_altitude_m, actuator=actuator)
+        s = flight_samples(log, period, source, min_altitude_m=min_altitude_m, actuator=actuator,
+                           dw=dw)  # fmt: skip
         periods[str(d)] = period
         if s is not None:
             parts.append(s)

@@ -25,10 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from models import params
 from models.downwash import flow_frame_np
 from models.flightlog import read_flight_log
-from models.knode import KnodeResidual, default_model_path, load_knode
+from models.knode import KnodeResidual, default_model_path, load_knode, trained_downwash
 from models.rotation import rotation_np
 from tools.knode.dataset import (
     MIN_ALTITUDE_M,
@@ -47,7 +46,8 @@ def one_step_errors(
     """(n, 3) velocity-derivative errors per model at the log's own sample period."""
     v = next(v for v in log.vehicles() if log.sources(v))
     dt = sample_period(log, v, choose_source(log, v, source))
-    s = flight_samples(log, dt, source, actuator=actuator or actuator_for(residual))
+    s = flight_samples(log, dt, source, actuator=actuator or actuator_for(residual),
+                       dw=trained_downwash(residual))  # fmt: skip
     if s is None:
         return {}
     out = {}
@@ -67,7 +67,7 @@ def horizon_errors(
     ``p_end`` (n, 3) errors at the horizon's end; n windows.
     """
     tracks = resample_flight(log, step_s, source, actuator=actuator or actuator_for(residual))
-    dw = params.downwash("controller")
+    dw = trained_downwash(residual)
     out = {k: {"vdot": [], "v_end": [], "p_end": []} for k in KINDS}
     for name, tr in tracks.items():
         others = [o for o in tracks if o != name]

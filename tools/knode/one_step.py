@@ -71,12 +71,19 @@ class OneStepModel:
     rate_time_constant_s: float = 0.03
 
     @staticmethod
-    def build(kind: str, residual: KnodeTorch | None = None, nx: int = NX, **kw) -> OneStepModel:
+    def build(
+        kind: str,
+        residual: KnodeTorch | None = None,
+        nx: int = NX,
+        dw: DownwashParams | None = None,
+        **kw,
+    ) -> OneStepModel:
+        """``dw``: the DW constants of the physics term (default: the controller set)."""
         vp = params.crazyflie()
         return OneStepModel(
             kind,
             residual if kind == "knode_dw" else None,
-            params.downwash("controller"),
+            dw or params.downwash("controller"),
             nx,
             params.environment().gravity_m_s2,
             tuple(vp.inertia_kg_m2),

@@ -9,6 +9,10 @@ none, today's DW truth), flight seeds offset by 100 x ``--seed``. The model is c
 models/trained/knode_dw_<plant>_s<seed>.npz (+ .json, with the evaluation on the test
 flights); a later call reuses it unless ``--force``. Flights go to runs/knode/<plant>_s<seed>.
 A campaign with ``plant_profile = "<plant>"`` flies this model (``knode_seed``, default 0).
+``--downwash-file <table>`` trains the residual on an identified table's DW constants instead
+of the controller set's (the same flights; the model is knode_dw_<plant>_on_<table>_s<seed>):
+the KNODE-DW of a controller that flies that table (a campaign study's ``downwash_file`` with
+``downwash_knode_model``; docs/identify.md).
 Prints a table; with ``--json`` the last line is one JSON object.
 """
 
@@ -16,10 +20,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
 from models.plant.profiles import knode_model_path as model_path
+from models.schema import ConfigError
 
 TRUTH = "truth"
 
@@ -34,10 +40,19 @@ def plant_table(plant: str) -> dict:
     return {} if plant == TRUTH else load_profile(plant)
 
 
-def run(plant: str, seed: int = 0, force: bool = False, epochs: int | None = None) -> dict:
-    """Record (unless recorded), train (unless cached or ``force``), evaluate; a summary."""
+def run(
+    plant: str,
+    seed: int = 0,
+    force: bool = False,
+    epochs: int | None = None,
+    downwash_file: str = "",
+) -> dict:
+    """Record (unless recorded), train (unless cached or ``force``), evaluate; a summary.
+    ``downwash_file``: the identified DW table the residual completes ("": the controller
+    set)."""
     import dataclasses
 
+    from models.downwash_table import load_table
     from models.knode import load_knode, save_knode
     from tools.knode.evaluate import evaluate
     from tools.knode.prediction import actuator_for
@@ -45,8 +60,10 @@ def run(plant: str, seed: int = 0, force: bool = False, epochs: int | None = Non
     from tools.knode.trainer import train
     from tools.record_training import FLIGHTS, record
 
+    if downwash_file:  # a bad table fails before minutes of flights
+        load_table(downwash_file)
     table = plant_table(plant)
-    out, path = flights_dir(plant, seed), model_path(plant, seed)
+    out, path = flights_dir(plant, seed), model_path(plant, seed, downwash_file)
     wall = {"record_s": 0.0, "train_s": 0.0, "evaluate_s": 0.0}
     split_dirs = {
         split: [out / split / f"{s}_{sep:.2f}_s{k + 100 * seed}" for s, sep, k in flights]
@@ -62,11 +79,12 @@ def run(plant: str, seed: int = 0, force: bool = False, epochs: int | None = Non
         wall["record_s"] = time.perf_counter() - t0
     if trained_now:
         t0 = time.perf_counter()
-        settings = TrainSettings(seed=seed)
+        settings = TrainSettings(seed=seed, downwash_file=downwash_file)
         if epochs:
             settings = dataclasses.replace(settings, epochs=epochs)
         model, meta = train(split_dirs["train"], split_dirs["validation"], settings, False)
         command = f"python -m tools.knode.per_plant --plant {plant} --seed {seed}"
+        command += f" --downwash-file {downwash_file}" if downwash_file else ""
         save_knode(model, path, command=command, plant=plant, plant_table=table)
         wall["train_s"] = time.perf_counter() - t0
     residual = load_knode(path)
@@ -74,6 +92,7 @@ def run(plant: str, seed: int = 0, force: bool = False, epochs: int | None = Non
     results = evaluate(split_dirs["test"], residual, 20, 0.05, None, actuator_for(residual))
     wall["evaluate_s"] = time.perf_counter() - t0
     summary = {"plant": plant, "seed": seed, "model": str(path), "trained_now": trained_now}
+    summary["downwash_file"] = downwash_file
     summary["wall_s"] = {k: round(v, 1) for k, v in wall.items()}
     summary["test"] = {
         flight: {kind: row[kind]["one_step_vdot_rmse"] for kind in row}
@@ -93,10 +112,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--force", action="store_true", help="train again even when cached")
     p.add_argument("--epochs", type=int, default=None)
+    p.add_argument("--downwash-file", default="", help="identified DW table to train on")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
-    summary = run(args.plant, args.seed, args.force, args.epochs)
+    try:
+        summary = run(args.plant, args.seed, args.force, args.epochs, args.downwash_file)
+    except ConfigError as exc:  # a bad --downwash-file
+        print(f"config error: {exc}", file=sys.stderr)
+        return 2
     state = "trained now" if summary["trained_now"] else "cached"
     print(f"{args.plant} seed {args.seed}: {summary['model']} ({state}); wall {summary['wall_s']}")
     print("test flights, one-step velocity-derivative RMSE [m/s^2]")

@@ -8,7 +8,7 @@ import numpy as np
 from models import params
 from models.downwash import flow_frame_np, pair_force_np
 from models.integrators import rk4
-from models.knode import KnodeResidual
+from models.knode import KnodeResidual, trained_downwash
 from models.nominal import f_nom_np
 from models.rotation import rotation_np
 from tools.knode.dataset import ActuatorModel, default_actuator
@@ -17,10 +17,11 @@ KINDS = ("nominal", "dw", "knode_dw", "truth_dw")
 
 
 def interaction_accel(kind, residual, x, top_p, top_v, top_q, mask, mass):
-    """Modelled interaction acceleration (n, 3) [m/s^2] on the lower vehicle, world frame."""
+    """Modelled interaction acceleration (n, 3) [m/s^2] on the lower vehicle, world frame;
+    "dw" and "knode_dw" with the DW constants the residual was trained on."""
     if kind == "nominal":
         return np.zeros(x.shape[:-1] + (3,))
-    dw = params.downwash("truth" if kind == "truth_dw" else "controller")
+    dw = params.downwash("truth") if kind == "truth_dw" else trained_downwash(residual)
     rot = rotation_np(top_q)
     p, v = x[..., None, 0:3], x[..., None, 3:6]
     force = pair_force_np(p, v, top_p, rot, dw)

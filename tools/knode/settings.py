@@ -7,6 +7,9 @@ from pathlib import Path
 from typing import Literal
 
 from groundstation.control.settings import NOMINAL_MOTOR_LAG_S
+from models.downwash_table import controller_downwash
+from models.knode.constants import TRAINED_SET
+from models.params import DownwashParams
 from models.schema import bounded, build, read_toml
 
 from .dataset import DEFAULT_COMMAND_LATENCY_S, ActuatorModel
@@ -30,7 +33,11 @@ class TrainSettings:
     state source per vehicle (plant truth, else mocap). ``rate_time_constant_s`` is the
     first-order rate-loop lag of the 13-state model (torque branch only). Samples with the
     learning vehicle below ``min_altitude_m`` (world z) are dropped: ground effect and floor
-    contact are not downwash. The applied input is the logged command ``command_latency_s``
+    contact are not downwash. ``downwash_file``: an identified DW table
+    (``tools.identify_downwash``, docs/identify.md) whose constants the residual completes
+    instead of the controller set's ("": the controller set); they are recorded in the model
+    (``models.knode.constants``), and a controller flying other constants refuses the model.
+    The applied input is the logged command ``command_latency_s``
     later, its thrust through a first-order motor lag of ``motor_time_constant_s`` (None: the
     ground's nominal lag, groundstation.control.settings; 0: no lag), see
     ``tools.knode.dataset.ActuatorModel``.
@@ -51,6 +58,7 @@ class TrainSettings:
     min_altitude_m: float = bounded(0.25, doc="samples of a vehicle lower than this are dropped")
     motor_time_constant_s: float | None = bounded(None, ge=0.0, le=1.0)
     command_latency_s: float = bounded(DEFAULT_COMMAND_LATENCY_S, ge=0.0, le=0.5)
+    downwash_file: str = bounded("", doc="identified DW table the residual completes")
     loss: LossWeights = field(default_factory=LossWeights)
 
 
@@ -59,6 +67,12 @@ def actuator_of(settings: TrainSettings) -> ActuatorModel:
     if tau is None:
         tau = NOMINAL_MOTOR_LAG_S
     return ActuatorModel(settings.command_latency_s, tau)
+
+
+def downwash_of(settings: TrainSettings) -> DownwashParams:
+    """The DW constants the residual is trained on top of (a bad table: ConfigError)."""
+    table = settings.downwash_file
+    return controller_downwash(TRAINED_SET, Path(table) if table else None)
 
 
 def load_settings(path: str | Path) -> TrainSettings:

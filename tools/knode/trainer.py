@@ -16,15 +16,21 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from models import params
 from models.downwash import flow_frame_np
-from models.knode import MODEL_VERSION, KnodeResidual, architecture, init_residual
+from models.knode import (
+    MODEL_VERSION,
+    KnodeResidual,
+    architecture,
+    constants_record,
+    init_residual,
+)
+from models.params import DownwashParams
 from models.rotation import rotation_np
 from models.state import NX, NX_PLANT, RATES
 
 from .dataset import Samples, load_samples
 from .one_step import Batch, OneStepModel, row_weights, velocity_derivative_error, weighted_loss
-from .settings import TrainSettings, actuator_of
+from .settings import TrainSettings, actuator_of, downwash_of
 from .torch_model import KnodeTorch
 
 # Floors of the input std [m, m, m/s]. The training flights barely excite v_z^F (both
@@ -43,9 +49,8 @@ def split_by_flight(dirs: list[Path], fraction: float, seed: int) -> tuple[list,
     return sorted(d for d in dirs if d not in val), val
 
 
-def input_statistics(s: Samples) -> tuple[np.ndarray, np.ndarray]:
+def input_statistics(s: Samples, dw: DownwashParams) -> tuple[np.ndarray, np.ndarray]:
     """Mean and std of [z, r, v_axial] over the (sample, source) pairs inside the gate."""
-    dw = params.downwash("controller")
     ff = flow_frame_np(s.x0[:, None, 0:3], s.x0[:, None, 3:6], s.top_p, rotation_np(s.top_q), dw)
     inside = (ff.gate * s.top_mask) > 0.5
     if not np.any(inside):
@@ -93,8 +98,10 @@ def train(
     dt = settings.sample_period_s or None
     source = settings.source or None
     actuator = actuator_of(settings)
-    train_s, train_periods = load_samples(train_dirs, dt, source, settings.min_altitude_m, actuator)
-    val_s, val_periods = load_samples(val_dirs, dt, source, settings.min_altitude_m, actuator)
+    dw = downwash_of(settings)
+    floor = settings.min_altitude_m
+    train_s, train_periods = load_samples(train_dirs, dt, source, floor, actuator, dw)
+    val_s, val_periods = load_samples(val_dirs, dt, source, floor, actuator, dw)
 
     arch = architecture(settings.arch, settings.hidden or None)
     nx = NX_PLANT if arch.branch("torque") is not None else NX
@@ -105,9 +112,9 @@ def train(
         )
     torch.manual_seed(settings.seed)
     torch.use_deterministic_algorithms(True)
-    mean, std = input_statistics(train_s)
+    mean, std = input_statistics(train_s, dw)
     net = KnodeTorch(init_residual(arch, settings.seed, mean, std))
-    kw = {"rate_time_constant_s": settings.rate_time_constant_s}
+    kw = {"rate_time_constant_s": settings.rate_time_constant_s, "dw": dw}
     model = OneStepModel.build("knode_dw", net, nx, **kw)
     weights = row_weights(nx, **dataclasses.asdict(settings.loss))
     tb, vb = Batch.of(train_s), Batch.of(val_s)
@@ -178,7 +185,7 @@ def train(
                 **dataclasses.asdict(settings.loss),
                 "form": "weighted MSE of (x_pred - x)/dt",
             },
-            "dw_constants": "controller",
+            "dw_constants": constants_record(dw, settings.downwash_file),
             "integrator": "rk4, one step of the sample period",
             "torch": torch.__version__,
             "python": platform.python_version(),
