@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -91,7 +92,8 @@ def run(
     t0 = time.perf_counter()
     results = evaluate(split_dirs["test"], residual, 20, 0.05, None, actuator_for(residual))
     wall["evaluate_s"] = time.perf_counter() - t0
-    summary = {"plant": plant, "seed": seed, "model": str(path), "trained_now": trained_now}
+    model = os.path.relpath(path)
+    summary = {"plant": plant, "seed": seed, "model": model, "trained_now": trained_now}
     summary["downwash_file"] = downwash_file
     summary["wall_s"] = {k: round(v, 1) for k, v in wall.items()}
     summary["test"] = {
