@@ -10,6 +10,11 @@ Flights, one directory each under ``--out``:
 - train: both scenarios at 0.3 and 0.4 m separation (seed 0);
 - validation: both scenarios at 0.35 m (seed 1), for early stopping;
 - test: both scenarios at 0.2 (never trained on), 0.3 and 0.4 m (seed 2), for evaluation.
+The ``axial`` split is not the KNODE-DW paper's: flights for identifying the jet's B d and z0
+(tools.identify_downwash, docs/identify.md), which the horizontal flights cannot tell from
+C_D. Under a hovering top vehicle the lower one ``descent`` flies 0.4 m straight down from
+0.25 m below it, ``ascent`` 0.4 m straight up to 0.25 m below it, at 1.2 m/s (seeds 0 and
+1), so the separation and the lower vehicle's axial velocity both vary.
 Each directory holds the flight log (docs/flightlog.md) and the generated ``config.toml``
 that flew it. The closed loop is groundstation.sim (mock plant with the truth DW, turbulence,
 ground effect, firmware, mocap and radio models).
@@ -33,6 +38,14 @@ FLIGHTS = {
     "test": [("static_top", 0.2, 2), ("stacked", 0.2, 2), ("static_top", 0.3, 2),
              ("stacked", 0.3, 2), ("static_top", 0.4, 2), ("stacked", 0.4, 2)],
 }  # fmt: skip
+AXIAL_FLIGHTS = {
+    "axial": [("descent", 0.25, 0), ("ascent", 0.65, 0), ("descent", 0.25, 1), ("ascent", 0.65, 1)]
+}
+"""Identification-only flights (not KNODE-DW training data): (scenario, start separation m,
+seed)."""
+AXIAL_TRAVERSE_M = 0.4
+AXIAL_SPEED_M_S = 1.2
+"""Fast, so that the axial velocity varies as much as the trajectory limits (1.5 m/s) let it."""
 _FLIGHT_FILES = ("meta.json", "config.toml", "*.csv")
 
 _TEMPLATE = """\
@@ -79,7 +92,7 @@ low = [0.0, 0.0, 0.0]
 [trajectory]
 takeoff_s = 4.0
 settle_s = 2.0
-traverse_m = [{traverse}, 0.0, 0.0]
+traverse_m = {traverse}
 speed_m_s = {speed}
 hold_end_s = 1.0
 land_s = 4.0
@@ -105,18 +118,22 @@ directory = "."
 
 def flight_config_text(scenario: str, separation_m: float, seed: int) -> str:
     """The flight-setup TOML of one training flight."""
+    static = "\n[trajectory.traverse_override]\ntop = [0.0, 0.0, 0.0]\n"
+    traverse, altitude, speed = [TRAVERSE_M, 0.0, 0.0], ALTITUDE_M, SPEED_M_S
     if scenario == "static_top":
-        top_x, override = (
-            TRAVERSE_M / 2,
-            "\n[trajectory.traverse_override]\ntop = [0.0, 0.0, 0.0]\n",
-        )
+        top_x, override = TRAVERSE_M / 2, static
     elif scenario == "stacked":
         top_x, override = 0.0, ""
+    elif scenario in ("descent", "ascent"):
+        top_x, override = 0.0, static
+        up, speed = scenario == "ascent", AXIAL_SPEED_M_S
+        traverse = [0.0, 0.0, AXIAL_TRAVERSE_M * (1.0 if up else -1.0)]
+        altitude -= AXIAL_TRAVERSE_M if up else 0.0  # the same heights as the descent
     else:
         raise ValueError(f"unknown scenario {scenario!r}")
     return _TEMPLATE.format(
-        scenario=scenario, sep=separation_m, speed=SPEED_M_S, top_x=top_x, altitude=ALTITUDE_M,
-        traverse=TRAVERSE_M, override=override, seed=seed,
+        scenario=scenario, sep=separation_m, speed=speed, top_x=top_x, altitude=altitude,
+        traverse=traverse, override=override, seed=seed,
     )  # fmt: skip
 
 
@@ -150,7 +167,7 @@ def record(
 
     summaries = []
     for split in splits:
-        for scenario, sep, base_seed in FLIGHTS[split]:
+        for scenario, sep, base_seed in {**FLIGHTS, **AXIAL_FLIGHTS}[split]:
             seed = base_seed + seed_offset
             directory = out / split / f"{scenario}_{sep:.2f}_s{seed}"
             _clear(directory, overwrite)
@@ -191,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("runs/knode_training"))
     p.add_argument("--overwrite", action="store_true")
     p.add_argument("--splits", nargs="+", default=["train", "validation", "test"],
-                   choices=sorted(FLIGHTS))  # fmt: skip
+                   choices=sorted({**FLIGHTS, **AXIAL_FLIGHTS}))  # fmt: skip
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     print(f"{'split':<11}{'flight':<24}{'sim s':>7}{'wall s':>8}{'rmse m':>10}{'z_max m':>10}"
