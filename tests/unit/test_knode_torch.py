@@ -41,7 +41,7 @@ def samples(x0, u, x1, p_top, v_top, q_top, mass, dt):
         t=np.zeros(n), vehicle=np.full(n, "low"), x0=x0, u=u, x1=x1,
         top_p=p_top[:, None], top_v=v_top[:, None], top_q=q_top[:, None],
         top_mask=np.ones((n, 1)), mass=np.full(n, mass), dt=np.full(n, dt),
-        flight=np.full(n, "f"), has_rates=np.zeros(n, bool),
+        flight=np.full(n, "f"), has_rates=np.zeros(n, bool), thrust_bias_n=np.zeros(n),
     )  # fmt: skip
 
 

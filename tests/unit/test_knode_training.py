@@ -139,3 +139,21 @@ def test_training_on_an_identified_table_records_and_uses_its_constants(flights,
     assert trained_downwash(load_knode(npz)).drag == DragSet(0.5, 0.07)
     dw, dw_t = (m["metrics"]["one_step"]["validation"]["dw"]["loss"] for m in (meta, meta_t))
     assert dw_t != pytest.approx(dw, rel=1e-3)  # the physics term flew the table's C_D
+
+
+@pytest.mark.parametrize("gain", [1.0, 1.05])
+def test_the_thrust_bias_is_measured_out_of_the_jet_and_removed(tmp_path, gain):
+    """A lower vehicle whose rotors give 5 % more thrust than it commands: the bias measured
+    where no jet reaches it is that 5 % of its weight in acceleration, and it is added to the
+    thrust of the samples in the jet, which a residual would otherwise learn as downwash."""
+    from tools.knode.dataset import load_samples
+
+    flight = synthesise_flight(tmp_path / "f", "static_top", 0.3, duration_s=4.0,
+                               physics_step_s=0.01, low_thrust_gain=gain)  # fmt: skip
+    raw, _ = load_samples([flight], 0.01, actuator=ActuatorModel(0.0, 0.0))
+    fixed, _ = load_samples([flight], 0.01, actuator=ActuatorModel(0.0, 0.0),
+                            remove_thrust_bias=True)  # fmt: skip
+    bias = fixed.thrust_bias_n / fixed.mass
+    assert np.all(raw.thrust_bias_n == 0.0) and np.ptp(bias) == 0.0
+    assert bias[0] == pytest.approx(9.81 * (gain - 1.0), abs=0.05)
+    np.testing.assert_allclose(fixed.u[:, 0] - raw.u[:, 0], fixed.thrust_bias_n)

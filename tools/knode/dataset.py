@@ -25,7 +25,7 @@ import numpy as np
 
 from groundstation.control.settings import NOMINAL_COMMAND_DELAY_S, NOMINAL_MOTOR_LAG_S
 from models import params
-from models.downwash import flow_frame_np
+from models.downwash import flow_frame_np, pair_force_np
 from models.flightlog import FlightLog, read_flight_log
 from models.params import DownwashParams
 from models.rotation import rotation_np
@@ -64,6 +64,7 @@ class Samples:
     dt: np.ndarray  # (n,)
     flight: np.ndarray  # (n,) str, the flight directory name
     has_rates: np.ndarray  # (n,) bool: x0/x1 carry measured body rates
+    thrust_bias_n: np.ndarray  # (n,) [N] added to u's thrust: the vehicle's thrust-map error
 
     def __len__(self) -> int:
         return int(self.x0.shape[0])
@@ -229,12 +230,15 @@ def flight_samples(
     min_altitude_m: float = MIN_ALTITUDE_M,
     actuator: ActuatorModel | None = None,
     dw: DownwashParams | None = None,
+    remove_thrust_bias: bool = False,
 ) -> Samples | None:
     """One-step samples of the learning vehicles of one flight (default: every vehicle that is
     ever below another); only samples with a pair gate above ``min_gate`` are kept, the others
     carry no information about the residual, and only above ``min_altitude_m`` (ground effect
     and floor contact are not downwash). ``dw``: the constants whose gates decide (default:
-    the controller set)."""
+    the controller set). ``remove_thrust_bias``: add to each vehicle's thrust the force its
+    thrust map misses, measured where no jet reaches it (:func:`thrust_bias_m_s2`), so that a
+    residual does not learn one vehicle's rotors as downwash."""
     tracks = resample_flight(log, dt, source, actuator=actuator)
     dw = dw or params.downwash("controller")
     parts = []
@@ -252,16 +256,28 @@ def flight_samples(
             rotation_np(top_x[..., 6:10]), dw,
         )  # fmt: skip
         g = np.where(top_ok, ff.gate, 0.0).sum(axis=1)
-        keep = ok & (g > min_gate) & (tr.x[:-1, 2] >= min_altitude_m)
+        high = tr.x[:-1, 2] >= min_altitude_m
+        keep = ok & (g > min_gate) & high
         n = int(keep.sum())
         if n == 0:
             continue
+        bias = 0.0
+        if remove_thrust_bias:
+            force = pair_force_np(
+                tr.x[:-1, None, 0:3], tr.x[:-1, None, 3:6], top_x[..., 0:3],
+                rotation_np(top_x[..., 6:10]), dw,
+            )  # fmt: skip
+            jet = np.linalg.norm(np.where(top_ok[..., None], force, 0.0).sum(axis=1), axis=1)
+            clear = ok & (jet < CLEAR_M_S2 * tr.mass_kg) & high & np.all(top_ok, axis=1)
+            bias = thrust_bias_m_s2(tr, clear, dt, log.directory.name, v)
+        u = tr.u[:-1][keep].copy()
+        u[:, 0] += tr.mass_kg * bias
         parts.append(
             Samples(
                 t=tr.t[:-1][keep],
                 vehicle=np.full(n, v),
                 x0=tr.x[:-1][keep],
-                u=tr.u[:-1][keep],
+                u=u,
                 x1=tr.x[1:][keep],
                 top_p=top_x[keep][..., 0:3],
                 top_v=top_x[keep][..., 3:6],
@@ -271,9 +287,37 @@ def flight_samples(
                 dt=np.full(n, dt),
                 flight=np.full(n, log.directory.name),
                 has_rates=np.full(n, tr.has_rates),
+                thrust_bias_n=np.full(n, tr.mass_kg * bias),
             )
         )
     return concat(parts) if parts else None
+
+
+MIN_CLEAR_SAMPLES = 50
+"""Samples out of every jet a thrust-bias estimate needs (0.5-2 s of flight)."""
+CLEAR_M_S2 = 0.05
+"""Out of every jet: the DW model (the constants the residual completes) puts less than this
+acceleration [m/s^2] on the vehicle (0.5 % of g; its gate reaches 1 m, far past the jet)."""
+
+
+def thrust_bias_m_s2(tr: Track, clear: np.ndarray, dt: float, flight: str, vehicle: str) -> float:
+    """The mean vertical acceleration [m/s^2] the nominal model misses on the samples
+    ``clear`` of one vehicle (airborne, no jet on it: under :data:`CLEAR_M_S2` of modelled
+    DW): measured (v_z(k+1) - v_z(k)) / dt against the applied thrust along the body z axis
+    over the mass, minus gravity. Where no downwash acts this is the thrust map's error (rotor
+    gains, mass), turbulence and differencing noise averaging out; too few such samples are a
+    ValueError."""
+    if int(clear.sum()) < MIN_CLEAR_SAMPLES:
+        raise ValueError(
+            f"{flight}: {vehicle} has {int(clear.sum())} samples out of every jet (needs "
+            f"{MIN_CLEAR_SAMPLES}) to measure its thrust bias"
+        )
+    x0, x1 = tr.x[:-1][clear], tr.x[1:][clear]
+    q = 0.5 * (x0[:, 6:10] + x1[:, 6:10])  # (x, y, z, w)
+    up = 1.0 - 2.0 * (q[:, 0] ** 2 + q[:, 1] ** 2)  # world z of the body z axis
+    measured = (x1[:, 5] - x0[:, 5]) / dt
+    modelled = tr.u[:-1][clear, 0] * up / tr.mass_kg - params.environment().gravity_m_s2
+    return float(np.mean(measured - modelled))
 
 
 def load_samples(
@@ -283,6 +327,7 @@ def load_samples(
     min_altitude_m: float = MIN_ALTITUDE_M,
     actuator: ActuatorModel | None = None,
     dw: DownwashParams | None = None,
+    remove_thrust_bias: bool = False,
 ) -> tuple[Samples, dict[str, float]]:
     """Samples of several flights; returns them and the sample period used per flight."""
     parts, periods = [], {}
@@ -294,7 +339,7 @@ def load_samples(
         else:
             period = dt
         s = flight_samples(log, period, source, min_altitude_m=min_altitude_m, actuator=actuator,
-                           dw=dw)  # fmt: skip
+                           dw=dw, remove_thrust_bias=remove_thrust_bias)  # fmt: skip
         periods[str(d)] = period
         if s is not None:
             parts.append(s)

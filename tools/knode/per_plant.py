@@ -47,10 +47,12 @@ def run(
     force: bool = False,
     epochs: int | None = None,
     downwash_file: str = "",
+    remove_thrust_bias: bool = False,
 ) -> dict:
     """Record (unless recorded), train (unless cached or ``force``), evaluate; a summary.
     ``downwash_file``: the identified DW table the residual completes ("": the controller
-    set)."""
+    set); ``remove_thrust_bias``: train without the training vehicle's thrust-map error (the
+    model's name ends in _nobias_s<seed>)."""
     import dataclasses
 
     from models.downwash_table import load_table
@@ -65,6 +67,8 @@ def run(
         load_table(downwash_file)
     table = plant_table(plant)
     out, path = flights_dir(plant, seed), model_path(plant, seed, downwash_file)
+    if remove_thrust_bias:
+        path = path.with_name(path.name.replace(f"_s{seed}.npz", f"_nobias_s{seed}.npz"))
     wall = {"record_s": 0.0, "train_s": 0.0, "evaluate_s": 0.0}
     split_dirs = {
         split: [out / split / f"{s}_{sep:.2f}_s{k + 100 * seed}" for s, sep, k in flights]
@@ -80,12 +84,15 @@ def run(
         wall["record_s"] = time.perf_counter() - t0
     if trained_now:
         t0 = time.perf_counter()
-        settings = TrainSettings(seed=seed, downwash_file=downwash_file)
+        settings = TrainSettings(
+            seed=seed, downwash_file=downwash_file, remove_thrust_bias=remove_thrust_bias
+        )
         if epochs:
             settings = dataclasses.replace(settings, epochs=epochs)
         model, meta = train(split_dirs["train"], split_dirs["validation"], settings, False)
         command = f"python -m tools.knode.per_plant --plant {plant} --seed {seed}"
         command += f" --downwash-file {downwash_file}" if downwash_file else ""
+        command += " --remove-thrust-bias" if remove_thrust_bias else ""
         save_knode(model, path, command=command, plant=plant, plant_table=table)
         wall["train_s"] = time.perf_counter() - t0
     residual = load_knode(path)
@@ -95,6 +102,7 @@ def run(
     model = os.path.relpath(path)
     summary = {"plant": plant, "seed": seed, "model": model, "trained_now": trained_now}
     summary["downwash_file"] = downwash_file
+    summary["remove_thrust_bias"] = remove_thrust_bias
     summary["wall_s"] = {k: round(v, 1) for k, v in wall.items()}
     summary["test"] = {
         flight: {kind: row[kind]["one_step_vdot_rmse"] for kind in row}
@@ -115,11 +123,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--force", action="store_true", help="train again even when cached")
     p.add_argument("--epochs", type=int, default=None)
     p.add_argument("--downwash-file", default="", help="identified DW table to train on")
+    p.add_argument("--remove-thrust-bias", action="store_true",
+                   help="train without the training vehicle's thrust-map error")  # fmt: skip
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     try:
-        summary = run(args.plant, args.seed, args.force, args.epochs, args.downwash_file)
+        summary = run(args.plant, args.seed, args.force, args.epochs, args.downwash_file,
+                      args.remove_thrust_bias)  # fmt: skip
     except ConfigError as exc:  # a bad --downwash-file
         print(f"config error: {exc}", file=sys.stderr)
         return 2

@@ -37,6 +37,10 @@ class TrainSettings:
     (``tools.identify_downwash``, docs/identify.md) whose constants the residual completes
     instead of the controller set's ("": the controller set); they are recorded in the model
     (``models.knode.constants``), and a controller flying other constants refuses the model.
+    ``remove_thrust_bias``: each learning vehicle's thrust-map error, measured per flight
+    where no jet reaches it, is added to its thrust before training
+    (``tools.knode.dataset.thrust_bias_m_s2``), so the residual does not learn the training
+    vehicle's rotors as downwash (docs/identify.md, "In the campaign").
     The applied input is the logged command ``command_latency_s``
     later, its thrust through a first-order motor lag of ``motor_time_constant_s`` (None: the
     ground's nominal lag, groundstation.control.settings; 0: no lag), see
@@ -59,6 +63,7 @@ class TrainSettings:
     motor_time_constant_s: float | None = bounded(None, ge=0.0, le=1.0)
     command_latency_s: float = bounded(DEFAULT_COMMAND_LATENCY_S, ge=0.0, le=0.5)
     downwash_file: str = bounded("", doc="identified DW table the residual completes")
+    remove_thrust_bias: bool = False
     loss: LossWeights = field(default_factory=LossWeights)
 
 

@@ -49,10 +49,12 @@ def synthesise_flight(
     seed: int = 0,
     noise_m_s: float = 0.0,
     dw_set: str = "truth",
+    low_thrust_gain: float = 1.0,
 ) -> Path:
     """``scenario``: "static_top" (top hovers, the lower flies a line beneath) or "stacked"
     (both move together). Velocities get white noise of ``noise_m_s`` when logged; ``dw_set``
-    names the DW constant set of the simulated world."""
+    names the DW constant set of the simulated world; the lower vehicle's rotors give
+    ``low_thrust_gain`` times the thrust it commands (and logs)."""
     vp, env = params.crazyflie(), params.environment()
     truth = params.downwash(dw_set)
     m, g = vp.mass_kg, env.gravity_m_s2
@@ -97,6 +99,7 @@ def synthesise_flight(
                 log.append_reference(t, n, p_ref, v_ref)
             xs = np.stack([x[n] for n in names])
             us = np.stack([u[n] for n in names])
+            us[1, 0] *= low_thrust_gain
             for _ in range(n_sub):
                 xs = rk4(f, xs, us, physics_step_s)
                 xs[:, 6:10] /= np.linalg.norm(xs[:, 6:10], axis=1, keepdims=True)

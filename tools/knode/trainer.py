@@ -59,6 +59,12 @@ def input_statistics(s: Samples, dw: DownwashParams) -> tuple[np.ndarray, np.nda
     return x.mean(axis=0), np.maximum(x.std(axis=0), _STD_FLOOR)
 
 
+def _flight_bias(s: Samples, flight: str) -> float:
+    """The thrust bias removed from one flight's samples [m/s^2] (0 when none was)."""
+    mine = s.flight == flight
+    return float(np.mean(s.thrust_bias_n[mine] / s.mass[mine])) if np.any(mine) else 0.0
+
+
 def _file_digest(directory: Path) -> str:
     h = hashlib.sha256()
     for p in sorted(directory.glob("*")):
@@ -100,8 +106,9 @@ def train(
     actuator = actuator_of(settings)
     dw = downwash_of(settings)
     floor = settings.min_altitude_m
-    train_s, train_periods = load_samples(train_dirs, dt, source, floor, actuator, dw)
-    val_s, val_periods = load_samples(val_dirs, dt, source, floor, actuator, dw)
+    unbiased = settings.remove_thrust_bias
+    train_s, train_periods = load_samples(train_dirs, dt, source, floor, actuator, dw, unbiased)
+    val_s, val_periods = load_samples(val_dirs, dt, source, floor, actuator, dw, unbiased)
 
     arch = architecture(settings.arch, settings.hidden or None)
     nx = NX_PLANT if arch.branch("torque") is not None else NX
@@ -166,6 +173,7 @@ def train(
             "sample_period_s": periods[str(d)],
             "samples": int(np.sum(s.flight == d.name)),
             "sha256_16": _file_digest(d),
+            "thrust_bias_m_s2": _flight_bias(s, d.name),
         }
         for split, dirs, periods, s in (
             ("train", train_dirs, train_periods, train_s),
