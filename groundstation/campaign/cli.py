@@ -7,6 +7,7 @@ summary), 2 for a bad campaign file (groundstation.cli lists the command).
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -43,6 +44,10 @@ def arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def run(args: argparse.Namespace) -> int:
     from groundstation.campaign import load_campaign, run_campaign
     from groundstation.campaign.report import (
@@ -57,9 +62,13 @@ def run(args: argparse.Namespace) -> int:
         campaign = replace(campaign, trials=args.trials)
     out = args.out or Path("runs") / "campaigns" / campaign.name
     _say(f"campaign {campaign.name}: {args.campaign} -> {out}")
-    result = run_campaign(
-        campaign, out, workers=args.workers, progress=not args.no_progress, fresh=args.fresh
-    )
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # a SIGTERM ends the workers too
+    try:
+        result = run_campaign(
+            campaign, out, workers=args.workers, progress=not args.no_progress, fresh=args.fresh
+        )
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     data = summary(result)
     _say(
         f"{result.flown} trials flown, {result.skipped} already recorded; "

@@ -183,6 +183,10 @@ def run_campaign(
         else:
             for spec in broken:
                 finished(records.from_error(spec, "the executor broke during this trial"))
+    except BaseException:  # interrupted (Ctrl-C, SIGTERM through the CLI): no trial goes on
+        if own:
+            _stop_workers(pool)
+        raise
     finally:
         if own:
             pool.shutdown(wait=True, cancel_futures=True)
@@ -225,6 +229,18 @@ def _submit_all(
         except Exception as exc:  # the executor could not run the trial (pickling, transport)
             finished(records.from_error(spec, f"executor: {describe(exc)}"))
     return broken
+
+
+def _stop_workers(pool: Executor) -> None:
+    """End the pool's worker processes now (their trials are lost; records written stay)."""
+    stop = getattr(pool, "terminate_workers", None)  # Python 3.14
+    if stop is not None:
+        stop()
+        return
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        process.terminate()
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        process.join(timeout=5.0)
 
 
 def _fresh(pool: Executor, workers: int) -> ProcessPoolExecutor:

@@ -243,3 +243,54 @@ def test_a_worker_that_dies_fails_only_its_trial(tmp_path):
     failed = {r.trial_id: r.error for r in result.failed}
     assert failed == {"centre__vstack_z2_0.4__dw_mpc__s1": "worker process died in this trial"}
     assert sum(r.ok for r in result.records) == 7
+
+
+def sleeping_trial(spec, out_dir):
+    """Stands for a long trial: says which worker flies it, then sleeps."""
+    import time
+
+    (Path(out_dir) / f"worker-{os.getpid()}").write_text(spec.trial_id)
+    time.sleep(60.0)
+    return fake_trial(spec, out_dir)
+
+
+def test_an_interrupted_campaign_ends_its_worker_processes(tmp_path):
+    """A SIGTERM (a job scheduler's stop) or Ctrl-C ends the campaign and its workers at
+    once: they used to go on flying their queued trials for a minute as orphans."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out"
+    script = (
+        "import signal, sys\n"
+        "from groundstation.campaign.cli import _interrupt\n"
+        "from groundstation.campaign import run_campaign\n"
+        "from tests.unit.test_campaign_runner import sleeping_trial\n"
+        "signal.signal(signal.SIGTERM, _interrupt)\n"
+        "try:\n"
+        f"    run_campaign({str(campaign_file(tmp_path))!r}, {str(out)!r}, workers=2,\n"
+        "                 progress=False, trial_fn=sleeping_trial)\n"
+        "except KeyboardInterrupt:\n"
+        "    sys.exit(130)\n"
+    )
+    root = Path(__file__).resolve().parents[2]
+    proc = subprocess.Popen([sys.executable, "-c", script], cwd=root)
+    try:
+        deadline = time.monotonic() + 60.0
+        while len(list(out.glob("worker-*"))) < 2 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        workers = [int(p.name.removeprefix("worker-")) for p in out.glob("worker-*")]
+        assert len(workers) == 2
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=20.0) == 130
+    finally:
+        proc.kill()
+    deadline = time.monotonic() + 10.0
+    alive = workers
+    while alive and time.monotonic() < deadline:
+        alive = [pid for pid in workers if Path(f"/proc/{pid}").exists()
+                 and "Z" not in Path(f"/proc/{pid}/stat").read_text().split()[2]]  # fmt: skip
+        time.sleep(0.1)
+    assert not alive
