@@ -32,24 +32,19 @@ def _residual_of(vehicle: str, settings) -> knode.KnodeResidual | None:
             f"{path} does not exist (train one with python -m tools.train_knode, "
             f"or set controllers.{vehicle}.knode_model)"
         )
+    file = settings.downwash_file
+    flies = f"the table {file}" if file else f"the {settings.downwash_set} set"
     try:
         residual = _residual(str(path))
-        trained = knode.trained_downwash(residual)
+        why = knode.mismatch(residual, settings.downwash_params(), flies)
     except knode.KnodeModelError as exc:
         raise SetupError(f"{vehicle}: {exc}") from None
     except ValueError as exc:  # a malformed constants record
         raise SetupError(f"{vehicle}: {path.with_suffix('.json')}: {exc}") from None
-    flies = settings.downwash_params()
-    if not knode.same_constants(trained, flies):
-        table = (
-            f"the table {settings.downwash_file}"
-            if settings.downwash_file
-            else (f"the {settings.downwash_set} set")
-        )
+    if why:
         raise SetupError(
-            f"{vehicle}: the KNODE-DW residual {path} was trained on the DW constants of "
-            f"{knode.trained_on(residual)} ({knode.describe(trained)}), and the controller "
-            f"flies {table} ({knode.describe(flies)}): retrain it on those "
-            f"(python -m tools.knode.per_plant --downwash-file ...) or fly dw_mpc"
+            f"{vehicle}: the KNODE-DW residual {path} was {why}, which the controller flies: "
+            f"retrain it on those (python -m tools.knode.per_plant --downwash-file ...) "
+            f"or fly dw_mpc"
         )
     return residual

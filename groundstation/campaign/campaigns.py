@@ -252,20 +252,14 @@ def _checked_knode(path: Path, key: str, study: Study, resolved: Study) -> Path:
     if not study.downwash_file:
         raise ConfigError(path, key, "needs the study's downwash_file (the table it completes)")
     model = (path.parent / study.downwash_knode_model).resolve()
+    table = controller_downwash(TRAINED_SET, Path(resolved.downwash_file))
     try:
-        residual = knode.load_knode(model)
-        trained = knode.trained_downwash(residual)
+        why = knode.mismatch(knode.load_knode(model), table, "downwash_file")
     except (knode.KnodeModelError, ValueError) as exc:
         hint = "python -m tools.knode.per_plant --plant <plant> --downwash-file <table>"
         raise ConfigError(path, key, f"{exc} (train it: {hint})") from None
-    table = controller_downwash(TRAINED_SET, Path(resolved.downwash_file))
-    if not knode.same_constants(trained, table):
-        raise ConfigError(
-            path,
-            key,
-            f"{model.name} was trained on {knode.trained_on(residual)} "
-            f"({knode.describe(trained)}), not on downwash_file ({knode.describe(table)})",
-        )
+    if why:
+        raise ConfigError(path, key, f"{model.name} was {why}")
     return model.with_suffix(".npz")
 
 

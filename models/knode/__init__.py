@@ -23,6 +23,7 @@ settings and metrics, data, seed). Loading never executes code from either file.
 from models.knode.constants import (
     constants_record,
     describe,
+    mismatch,
     same_constants,
     trained_downwash,
     trained_on,
@@ -62,6 +63,7 @@ __all__ = [
     "default_model_path",
     "from_arrays",
     "init_residual",
+    "mismatch",
     "load_knode",
     "same_constants",
     "save_knode",

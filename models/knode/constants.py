@@ -40,11 +40,15 @@ def _numbers(dw: DownwashParams) -> tuple[float, ...]:
     return (dw.drag.drag_coefficient, dw.drag.spread, dw.jet.b_d, dw.jet.z0)
 
 
+def _record(residual: KnodeResidual | None) -> Any:
+    return ((residual.metadata if residual else {}).get("training") or {}).get("dw_constants")
+
+
 def trained_downwash(residual: KnodeResidual | None) -> DownwashParams:
     """The DW constants ``residual`` was trained on (None or an older model: the controller
     set). A malformed record is a ValueError."""
     base = params.downwash(TRAINED_SET)
-    record = ((residual.metadata if residual else {}).get("training") or {}).get("dw_constants")
+    record = _record(residual)
     if record in (None, TRAINED_SET):
         return base
     if not isinstance(record, dict) or record.get("set") != TRAINED_SET:
@@ -59,9 +63,22 @@ def trained_downwash(residual: KnodeResidual | None) -> DownwashParams:
 
 def trained_on(residual: KnodeResidual | None) -> str:
     """Where the residual's DW constants came from, for messages: a table's path or the set."""
-    record = ((residual.metadata if residual else {}).get("training") or {}).get("dw_constants")
+    record = _record(residual)
     table = record.get("table") if isinstance(record, dict) else ""
     return f"the table {table}" if table else f"the {TRAINED_SET} set"
+
+
+def mismatch(residual: KnodeResidual, flies: DownwashParams, flies_name: str) -> str:
+    """ "" when ``residual`` was trained on the constants ``flies`` (named ``flies_name`` in
+    messages, e.g. "the table dw.toml"), else why the pair is refused. A malformed record
+    is a ValueError."""
+    trained = trained_downwash(residual)
+    if same_constants(trained, flies):
+        return ""
+    return (
+        f"trained on the DW constants of {trained_on(residual)} ({describe(trained)}), "
+        f"not on {flies_name} ({describe(flies)})"
+    )
 
 
 def same_constants(a: DownwashParams, b: DownwashParams, rel: float = 1e-9) -> bool:

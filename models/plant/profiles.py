@@ -50,9 +50,12 @@ def load_profile(name: str) -> dict[str, Any]:
     return table
 
 
-def knode_model_path(name: str, seed: int = 0, downwash_file: str | Path = "") -> Path:
+def knode_model_path(
+    name: str, seed: int = 0, downwash_file: str | Path = "", nobias: bool = False
+) -> Path:
     """The KNODE-DW residual trained on this plant (tools/knode/per_plant.py), by seed; with
     ``downwash_file``, the one trained on that identified table's DW constants
-    (``knode_dw_<plant>_on_<table stem>_s<seed>``)."""
+    (``knode_dw_<plant>_on_<table stem>_s<seed>``); ``nobias``: trained without the training
+    vehicle's thrust bias (``..._nobias_s<seed>``)."""
     on = f"_on_{Path(downwash_file).stem}" if downwash_file else ""
-    return TRAINED_DIR / f"knode_dw_{name}{on}_s{seed}.npz"
+    return TRAINED_DIR / f"knode_dw_{name}{on}{'_nobias' if nobias else ''}_s{seed}.npz"

@@ -66,9 +66,7 @@ def run(
     if downwash_file:  # a bad table fails before minutes of flights
         load_table(downwash_file)
     table = plant_table(plant)
-    out, path = flights_dir(plant, seed), model_path(plant, seed, downwash_file)
-    if remove_thrust_bias:
-        path = path.with_name(path.name.replace(f"_s{seed}.npz", f"_nobias_s{seed}.npz"))
+    out, path = flights_dir(plant, seed), model_path(plant, seed, downwash_file, remove_thrust_bias)
     wall = {"record_s": 0.0, "train_s": 0.0, "evaluate_s": 0.0}
     split_dirs = {
         split: [out / split / f"{s}_{sep:.2f}_s{k + 100 * seed}" for s, sep, k in flights]
